@@ -1,0 +1,167 @@
+"""The paper's analytic inverse kinematics (section 6, steps 1-5), marching at the output rate.
+
+Step 1, the arm: |G|² = (d²ψ̇⁴ + d²ψ̈² + g²)/g² (6.2) fixes ψ̈ from ψ̇. Onsets use the root of
+the quadratic 6.8. For offsets, where 6.8 has no real root, two methods:
+
+- "elliptic", the paper's: ψ̇ = k^¼·sn(k^¼·t + k^¼·C1, −1) (6.10) by its Taylor series 6.11, C1
+  from the previous speed on the principal branch, ψ̈ by the forward difference 6.12. Where the
+  previous speed exceeds k^¼ (every offset) no real C1 exists; it is taken at the peak of sn,
+  so the arm follows the quasi-static speed and |G| overshoots by the tangential load.
+- "reversal" (default, ours): an offset run backwards in time is an onset, since |G| is unchanged
+  by time reversal. A backward pass marches 6.8 from the last sample in reversed time; a forward
+  pass marches 6.8 from the first sample, capped by the backward one. Where the cap holds, the
+  arm slows down early, while the plateau still holds, and the tangential load makes up |G|.
+
+Steps 3-4, roll and pitch, depart from the printed roots 6.17-6.19 and 6.24-6.26: squaring adds
+spurious roots and arctan loses the branch (6.18 gives Gy with the wrong sign for |φ| < 90°, and
+6.23/6.24 carry a sign typo). The equivalent, root-free forms (model.md) are used:
+Gy = R·cos(φ + α), R = hypot(Gx0, Gz0), α = atan2(Gz0, Gx0), so φ = −α + arccos(Gy/R);
+Gx = R'·sin(θ − β), R' = hypot(s, Gy0), β = atan2(Gy0, s), so θ = β + arcsin(Gx/R') for
+Gz >= 0 and θ = β + π − arcsin(Gx/R') for Gz < 0. For Gx = 0 this is the paper's pitch
+compensation θ = arctan(a_t / sqrt(a_n² + 1)) up to the sign convention of 5.1.
+Step 5: rates and accelerations of roll and pitch by the backward differences 6.20 and 6.27.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.special import ellipkinc
+
+from .kinematics import arm_frame_g
+from .plan import Plan, SolverReport, make_plan
+from .problem import Problem
+
+K_M1 = float(ellipkinc(np.pi / 2, -1.0))  # quarter period of sn(u, m = -1), 1.31103
+
+
+def arm_k(g_ref: np.ndarray, d: float, g: float) -> np.ndarray:
+    """k = (a_A² − g²)/d² = ψ̇⁴ + ψ̈² (6.9) for each demand sample; 0 where |G| < 1 (rad⁴/s⁴)."""
+    return np.maximum(np.sum(g_ref**2, axis=1) - 1.0, 0.0) * (g / d) ** 2
+
+
+def onset_step(w: float, k: float, dt: float) -> float | None:
+    """The + root of 6.8: the arm acceleration after speed w with target k, or None if none is real."""
+    a2 = 1.0 + 6.0 * w * w * dt * dt
+    disc = -2.0 * w**6 * dt * dt - w**4 + a2 * k
+    if disc < 0.0:
+        return None
+    return (-2.0 * w**3 * dt + np.sqrt(disc)) / a2
+
+
+def _march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """March 6.8 through k; where no real root exists, restart at the quasi-static speed k^¼
+    with zero acceleration (the one exact state there). Returns speed, acceleration, restarts."""
+    w = np.empty_like(k)
+    a = np.zeros_like(k)
+    reset = np.zeros(len(k), dtype=bool)
+    w[0] = k[0] ** 0.25
+    for i in range(1, len(k)):
+        acc = onset_step(w[i - 1], k[i], dt)
+        if acc is None:
+            w[i] = k[i] ** 0.25
+            reset[i] = True
+        else:
+            w[i] = w[i - 1] + acc * dt
+            a[i] = acc
+    return w, a, reset
+
+
+def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arm speed and acceleration (rad/s, rad/s²) exact in |G|, by a backward then a forward pass.
+
+    The backward pass B marches 6.8 in reversed time (offsets become onsets). The forward pass
+    marches 6.8 from the first sample but never above B: where B is lower, or 6.8 has no real
+    root, it takes B's state, so the arm slows down ahead of each offset.
+    """
+    wb, ab, _ = _march(k[::-1], dt)
+    wb, ab = wb[::-1], -ab[::-1]
+    w = np.empty_like(k)
+    a = np.empty_like(k)
+    w[0], a[0] = wb[0], ab[0]
+    for i in range(1, len(k)):
+        acc = onset_step(w[i - 1], k[i], dt)
+        if acc is not None and w[i - 1] + acc * dt <= wb[i]:
+            w[i], a[i] = w[i - 1] + acc * dt, acc
+        else:
+            w[i], a[i] = wb[i], ab[i]
+    return w, a
+
+
+def sn_series(u: np.ndarray | float) -> np.ndarray | float:
+    """Taylor series of sn(u, m = −1) as printed in 6.11."""
+    return u - u**5 / 10 + u**9 / 120 - 11 * u**13 / 15600 + 211 * u**17 / 3536000
+
+
+def arm_elliptic(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arm speed and acceleration by the paper's Jacobi-elliptic method (6.10-6.12)."""
+    w = np.empty_like(k)
+    w[0] = k[0] ** 0.25
+    for i in range(1, len(k)):
+        q = k[i] ** 0.25
+        if q == 0.0:
+            w[i] = 0.0
+            continue
+        r = min(w[i - 1] / q, 1.0)
+        u0 = float(ellipkinc(np.arcsin(r), -1.0))  # q·C1: sn(q·C1) = previous speed / q
+        w[i] = q * sn_series(u0 + q * dt)
+    a = np.zeros_like(w)
+    a[:-1] = np.diff(w) / dt  # 6.12, a forward difference
+    return w, a
+
+
+def roll_angle(gy_ref: np.ndarray, gx0: np.ndarray) -> np.ndarray:
+    """Roll (rad) from 5.3₂ with Gz0 = 1: φ = −α + arccos(Gy/R), unwrapped to be continuous."""
+    r = np.hypot(gx0, 1.0)
+    alpha = np.arctan2(1.0, gx0)
+    return np.unwrap(-alpha + np.arccos(np.clip(gy_ref / r, -1.0, 1.0)))
+
+
+def pitch_angle(gx_ref: np.ndarray, gz_ref: np.ndarray, s: np.ndarray, gy0: np.ndarray) -> np.ndarray:
+    """Pitch (rad) from 5.3₁, the branch set by the sign of the demanded Gz (held through 0)."""
+    r = np.hypot(s, gy0)
+    beta = np.arctan2(gy0, s)
+    x = np.arcsin(np.clip(np.divide(gx_ref, r, out=np.zeros_like(r), where=r > 0), -1.0, 1.0))
+    sign = np.sign(gz_ref)
+    nonzero = np.flatnonzero(sign)
+    if nonzero.size == 0:
+        sign[:] = 1.0
+    else:  # carry the last non-zero sign forward (and the first one backward)
+        idx = np.maximum.accumulate(np.where(sign != 0, np.arange(len(sign)), 0))
+        idx[: nonzero[0]] = nonzero[0]
+        sign = sign[idx]
+    return np.unwrap(np.where(sign >= 0, beta + x, beta + np.pi - x))
+
+
+def backward_rates(angle: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rate and acceleration by backward differences (6.20, 6.27); zero at the first sample."""
+    rate = np.zeros_like(angle)
+    rate[1:] = np.diff(angle) / dt
+    acc = np.zeros_like(angle)
+    acc[1:] = np.diff(rate) / dt
+    return rate, acc
+
+
+def plan_analytic(problem: Problem) -> Plan:
+    """The paper's inverse kinematics on the problem's output grid."""
+    start = time.perf_counter()
+    m, dt = problem.machine, problem.dt
+    d, g = m.arm_length_m, m.gravity_m_per_s2
+    t = problem.demand.grid(problem.rate_hz)
+    g_ref = problem.demand.sample(t)
+    k = arm_k(g_ref, d, g)
+    method = problem.settings.arm_offset
+    psi_d, psi_dd = arm_elliptic(k, dt) if method == "elliptic" else arm_reversal(k, dt)
+    psi = np.concatenate([[0.0], np.cumsum(0.5 * (psi_d[1:] + psi_d[:-1]) * dt)])
+    gx0, gy0, gz0 = arm_frame_g(psi_d, psi_dd, d, g)
+    phi = roll_angle(g_ref[:, 1], gx0)
+    s = gx0 * np.sin(phi) + gz0 * np.cos(phi)
+    theta = pitch_angle(g_ref[:, 0], g_ref[:, 2], s, gy0)
+    phi_d, phi_dd = backward_rates(phi, dt)
+    theta_d, theta_dd = backward_rates(theta, dt)
+    joints = np.column_stack([psi, psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd])
+    elapsed = time.perf_counter() - start
+    report = SolverReport(True, "done", f"marched {len(t)} samples, arm offsets by '{method}'",
+                          iterations=len(t), solve_s=elapsed)
+    return make_plan(t, joints, g_ref, m, "analytic", report, {"arm_offset": method})

@@ -1,0 +1,139 @@
+"""The centrifuge: geometry and limits, loaded from a machine file (TOML).
+
+HTC-07 ships as package data and is the default machine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from .errors import ProblemError
+from .tomlread import Table, read_toml
+
+JOINTS = ("arm", "roll", "pitch")
+AXES = ("gx", "gy", "gz")
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Limits of one joint. Angles in rad, speed in rad/s, acceleration in rad/s²; None = unbounded."""
+
+    name: str
+    max_acceleration: float
+    max_speed: float | None = None
+    min_angle: float | None = None
+    max_angle: float | None = None
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Cabin-frame load limits of one axis: G range in g, onset rate in g/s."""
+
+    name: str
+    min_g: float
+    max_g: float
+    max_onset: float
+
+
+@dataclass(frozen=True)
+class Machine:
+    """A three-joint centrifuge (arm, roll ring, pitch cabin) and its limits."""
+
+    name: str
+    arm_length_m: float
+    gravity_m_per_s2: float
+    arm: JointLimits
+    roll: JointLimits
+    pitch: JointLimits
+    gx: AxisLimits
+    gy: AxisLimits
+    gz: AxisLimits
+    source: str = ""
+
+    @property
+    def joints(self) -> tuple[JointLimits, JointLimits, JointLimits]:
+        return (self.arm, self.roll, self.pitch)
+
+    @property
+    def axes(self) -> tuple[AxisLimits, AxisLimits, AxisLimits]:
+        return (self.gx, self.gy, self.gz)
+
+    @property
+    def max_g_magnitude(self) -> float:
+        """|G| at the arm's top speed in steady state (g)."""
+        gx0 = self.arm_length_m * (self.arm.max_speed or 0.0) ** 2 / self.gravity_m_per_s2
+        return (gx0**2 + 1.0) ** 0.5
+
+
+def default_machine() -> Machine:
+    """HTC-07, the machine of the reference paper."""
+    ref = resources.files("htc_plan") / "machines" / "htc-07.toml"
+    with resources.as_file(ref) as path:
+        return load_machine(path, label="HTC-07 (built in)")
+
+
+def find_machine(name: str, relative_to: Path | None = None, file: str = "", key: str = "machine") -> Machine:
+    """A machine by built-in name (case-insensitive, e.g. "HTC-07") or by a file path."""
+    if name.lower() in ("htc-07", "htc07", "default"):
+        return default_machine()
+    path = Path(name)
+    if relative_to is not None and not path.is_absolute():
+        path = relative_to / path
+    if not path.is_file():
+        raise ProblemError(file, key, name, "must be 'HTC-07' or the path of a machine file (.toml)")
+    return load_machine(path)
+
+
+def load_machine(path: Path, label: str | None = None) -> Machine:
+    """Load and validate a machine file; raise ProblemError naming the first bad value."""
+    path = Path(path)
+    file = label or str(path)
+    top = Table(file, read_toml(path))
+    top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", *JOINTS, *AXES])
+    arm_length = top.number("arm_length_m", positive=True, high=1000.0)
+    gravity = top.number("gravity_m_per_s2", 9.81, positive=True, high=1000.0)
+
+    def joint(name: str, angle_range: bool, speed: bool) -> JointLimits:
+        t = top.table(name, required=True)
+        keys = ["max_acceleration_rad_per_s2"]
+        keys += ["max_speed_rad_per_s"] if speed else []
+        keys += ["min_angle_rad", "max_angle_rad"] if angle_range else []
+        t.check_keys(keys)
+        acc = t.number("max_acceleration_rad_per_s2", nonnegative=True, high=1e4)
+        top_speed = t.number("max_speed_rad_per_s", positive=True, high=1e3) if speed else None
+        lo = hi = None
+        if angle_range:
+            lo = t.number("min_angle_rad", low=-1e3, high=1e3)
+            hi = t.number("max_angle_rad", low=-1e3, high=1e3)
+            if not lo < hi:
+                raise t.fail("max_angle_rad", hi, f"must be greater than min_angle_rad ({lo:g})")
+            if not lo <= 0.0 <= hi:
+                raise t.fail("min_angle_rad", lo, "the range must contain 0 (the upright cabin)")
+        return JointLimits(name, acc, top_speed, lo, hi)
+
+    def axis(name: str, rest_g: float) -> AxisLimits:
+        t = top.table(name, required=True)
+        t.check_keys(["min_g", "max_g", "max_onset_g_per_s"])
+        lo = t.number("min_g", low=-1e3, high=1e3)
+        hi = t.number("max_g", low=-1e3, high=1e3)
+        if not lo < hi:
+            raise t.fail("max_g", hi, f"must be greater than min_g ({lo:g})")
+        if not lo <= rest_g <= hi:
+            raise t.fail("min_g", lo, f"the range must contain the at-rest load {rest_g:g} g")
+        onset = t.number("max_onset_g_per_s", positive=True, high=1e3)
+        return AxisLimits(name, lo, hi, onset)
+
+    return Machine(
+        name=top.string("name", Path(path).stem),
+        arm_length_m=arm_length,
+        gravity_m_per_s2=gravity,
+        arm=joint("arm", angle_range=False, speed=True),
+        roll=joint("roll", angle_range=True, speed=False),
+        pitch=joint("pitch", angle_range=True, speed=False),
+        gx=axis("gx", 0.0),
+        gy=axis("gy", 0.0),
+        gz=axis("gz", 1.0),
+        source=file,
+    )

@@ -1,0 +1,108 @@
+"""A planning problem: machine + demand + settings, loaded from a problem TOML or a demand CSV."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from .demand import Demand, demand_from_segments, read_demand_csv, read_segments
+from .errors import ProblemError
+from .machine import AXES, Machine, default_machine, find_machine
+from .tomlread import Table, read_toml
+
+METHODS = ("analytic", "optimal")
+ARM_OFFSET_METHODS = ("reversal", "elliptic")
+SOLVERS = ("ipopt", "fatrop")
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """How to plan. Times in s; weights on the (x, y, z) squared G error."""
+
+    method: str = "analytic"
+    arm_offset: str = "reversal"
+    control_dt_s: float = 0.05
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    regularisation: float = 1e-6
+    solver: str = "ipopt"
+    max_iter: int = 500
+    tol: float = 1e-8
+    time_limit_s: float | None = None
+
+    def as_dict(self) -> dict[str, object]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What to plan: the machine, the demand, the output rate (Hz) and the planner settings."""
+
+    name: str
+    machine: Machine
+    demand: Demand
+    rate_hz: float = 200.0
+    settings: PlannerSettings = field(default_factory=PlannerSettings)
+    source: str = ""
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def with_settings(self, **changes: object) -> Problem:
+        return replace(self, settings=replace(self.settings, **changes))
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Load a problem `.toml`, or a demand `.csv` (then HTC-07 at 200 Hz); raise ProblemError."""
+    path = Path(path)
+    if path.suffix.lower() == ".csv":
+        demand = read_demand_csv(path)
+        return Problem(path.stem, default_machine(), demand, source=str(path))
+    if path.suffix.lower() != ".toml":
+        raise ProblemError(str(path), "", path.suffix, "must be a problem .toml or a demand .csv")
+    file = str(path)
+    top = Table(file, read_toml(path))
+    top.check_keys(["name", "description", "machine", "rate_hz", "demand", "planner"])
+    name = top.string("name", path.stem)
+    top.string("description", "")
+    machine = find_machine(top.string("machine", "HTC-07"), path.parent, file) if top.has("machine") \
+        else default_machine()
+    rate = top.number("rate_hz", 200.0, positive=True, low=1.0, high=10_000.0)
+    demand = _read_demand(top.table("demand", required=True), path)
+    settings = _read_settings(top.table("planner"), rate)
+    return Problem(name, machine, demand, rate, settings, file)
+
+
+def _read_demand(table: Table, path: Path) -> Demand:
+    if table.has("csv"):
+        table.check_keys(["csv"])
+        csv_path = Path(table.string("csv"))
+        return read_demand_csv(csv_path if csv_path.is_absolute() else path.parent / csv_path)
+    table.check_keys(["start_g", *AXES])
+    start = table.numbers("start_g", 3, (0.0, 0.0, 1.0))
+    axes = {a: read_segments(table, a) for a in AXES}
+    if not any(axes.values()):
+        raise table.fail("gz", "", "give segments for at least one axis ([[demand.gx]], gy or gz), or csv")
+    return demand_from_segments(table.file, start, axes)
+
+
+def _read_settings(table: Table, rate_hz: float) -> PlannerSettings:
+    table.check_keys(["method", "arm_offset", "control_dt_s", "weights", "regularisation",
+                      "solver", "max_iter", "tol", "time_limit_s"])
+    d = PlannerSettings()
+    control_dt = table.number("control_dt_s", d.control_dt_s, positive=True, low=1.0 / rate_hz, high=10.0)
+    weights = table.numbers("weights", 3, d.weights, nonnegative=True)
+    if sum(weights) <= 0:
+        raise table.fail("weights", list(weights), "at least one weight must be greater than 0")
+    limit = table.number("time_limit_s", positive=True) if table.has("time_limit_s") else None
+    return PlannerSettings(
+        method=table.string("method", d.method, METHODS),
+        arm_offset=table.string("arm_offset", d.arm_offset, ARM_OFFSET_METHODS),
+        control_dt_s=control_dt,
+        weights=weights,  # type: ignore[arg-type]
+        regularisation=table.number("regularisation", d.regularisation, nonnegative=True, high=1.0),
+        solver=table.string("solver", d.solver, SOLVERS),
+        max_iter=table.integer("max_iter", d.max_iter, low=1, high=100_000),
+        tol=table.number("tol", d.tol, positive=True, high=1.0),
+        time_limit_s=limit,
+    )

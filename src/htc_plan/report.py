@@ -1,0 +1,107 @@
+"""Text tables and the summary.json contents, from a Problem, its Plan and its Verification."""
+
+from __future__ import annotations
+
+import math
+
+from . import __version__
+from .diagnose import Finding
+from .plan import Plan
+from .problem import Problem
+from .verify import LimitCheck, Verification
+
+
+def fmt_windows(ws: tuple[tuple[float, float], ...], most: int = 3) -> str:
+    """'12.30-12.85 s, 40.00-40.10 s (+2 more)'."""
+    if not ws:
+        return ""
+    text = ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in ws[:most])
+    return text + (f" (+{len(ws) - most} more)" if len(ws) > most else "")
+
+
+def _status(c: LimitCheck) -> str:
+    return "VIOLATED" if c.violated else ("binding" if c.binding else "ok")
+
+
+def _bound(c: LimitCheck) -> str:
+    if math.isinf(c.high) and not math.isinf(c.low):
+        return f">= {c.low:g}"
+    if c.low == -c.high:
+        return f"±{c.high:g}"
+    return f"{c.low:g} .. {c.high:g}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()  # noqa: E731
+    return "\n".join([line(header), line(["-" * w for w in widths]), *map(line, rows)])
+
+
+def limit_table(v: Verification) -> str:
+    """One row per named limit: peak, when, limit, margin, status and violation windows."""
+    rows = [[c.name, f"{c.peak:.4g}", f"{c.peak_time_s:.3f}", f"{_bound(c)} {c.unit}",
+             f"{c.margin:.4g}", _status(c), fmt_windows(c.windows)] for c in v.checks]
+    return _table(["limit", "peak", "at s", "limit", "margin", "status", "violated during"], rows)
+
+
+def tracking_table(v: Verification) -> str:
+    rows = [[e.axis, f"{e.rms:.4g}", f"{e.max:.4g}", f"{e.max_time_s:.3f}"] for e in v.tracking]
+    return _table(["error", "rms g", "max g", "max at s"], rows)
+
+
+def findings_text(findings: tuple[Finding, ...]) -> str:
+    if not findings:
+        return "No infeasibility found in the demand."
+    lines = [f"{len(findings)} infeasibility(ies) in the demand:"]
+    for f in findings:
+        lines.append(f"- {f.kind} on {f.axis}: worst {f.worst:.4g} {f.unit} against {f.limit:.4g} {f.unit}, "
+                     f"during {fmt_windows(f.windows)}. {f.advice}.")
+    return "\n".join(lines)
+
+
+def demand_text(problem: Problem) -> str:
+    """A short description of the problem and its demand."""
+    d = problem.demand
+    t = d.grid(problem.rate_hz)
+    g = d.sample(t)
+    lines = [f"problem  {problem.name} ({problem.source})",
+             f"machine  {problem.machine.name}",
+             f"demand   {d.duration_s:.2f} s, {len(d.t)} knots, {len(t)} samples at {problem.rate_hz:g} Hz"]
+    for i, axis in enumerate(("gx", "gy", "gz")):
+        lines.append(f"  {axis}  {g[:, i].min():8.3f} .. {g[:, i].max():8.3f} g")
+    return "\n".join(lines)
+
+
+def summary(
+    problem: Problem,
+    plan: Plan,
+    verification: Verification,
+    findings: tuple[Finding, ...],
+    exit_code: int,
+    run_time_s: float,
+) -> dict[str, object]:
+    """The contents of summary.json (a public format: extend, never rename)."""
+    solver_ok = plan.solver.success if plan.solver is not None else True
+    return {
+        "htc_plan_version": __version__,
+        "problem": problem.source,
+        "name": problem.name,
+        "machine": problem.machine.name,
+        "method": plan.method,
+        "rate_hz": problem.rate_hz,
+        "settings": {**problem.settings.as_dict(), **plan.settings, "method": plan.method},
+        "success": bool(verification.ok and solver_ok and not findings),
+        "exit_code": exit_code,
+        "demand": {
+            "duration_s": problem.demand.duration_s,
+            "samples": len(plan.t),
+            "feasible": not findings,
+            "findings": [f.as_dict() for f in findings],
+        },
+        "tracking": {e.axis: e.as_dict() for e in verification.tracking},
+        "limits": [c.as_dict() for c in verification.checks],
+        "violated": [c.name for c in verification.violated],
+        "binding": [c.name for c in verification.binding],
+        "solver": plan.solver.as_dict() if plan.solver is not None else None,
+        "run_time_s": run_time_s,
+    }

@@ -1,0 +1,141 @@
+"""verify(plan, machine): recompute G by the forward kinematics on the plan's own grid and check
+every named limit of the machine, plus the tracking error against the demand."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .machine import AXES, Machine
+from .plan import Plan, achieved_g
+
+BINDING_FRACTION = 0.01  # a limit binds when the plan comes within 1 % of it
+
+
+@dataclass(frozen=True)
+class LimitCheck:
+    """One named limit on the plan's grid. Values in the limit's unit; times in s."""
+
+    name: str
+    unit: str
+    low: float
+    high: float
+    peak: float
+    peak_time_s: float
+    margin: float
+    binding: bool
+    violated: bool
+    windows: tuple[tuple[float, float], ...]
+
+    def as_dict(self) -> dict[str, object]:
+        d = dict(self.__dict__)
+        d["windows"] = [list(w) for w in self.windows]
+        return d
+
+
+@dataclass(frozen=True)
+class TrackingError:
+    """Achieved minus demanded G on one axis (or |G|): RMS, largest magnitude and when (g, s)."""
+
+    axis: str
+    rms: float
+    max: float
+    max_time_s: float
+
+    def as_dict(self) -> dict[str, object]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Every limit check and the tracking errors of one plan."""
+
+    checks: tuple[LimitCheck, ...]
+    tracking: tuple[TrackingError, ...]
+
+    @property
+    def ok(self) -> bool:
+        return not any(c.violated for c in self.checks)
+
+    @property
+    def violated(self) -> tuple[LimitCheck, ...]:
+        return tuple(c for c in self.checks if c.violated)
+
+    @property
+    def binding(self) -> tuple[LimitCheck, ...]:
+        return tuple(c for c in self.checks if c.binding)
+
+    def check(self, name: str) -> LimitCheck:
+        return next(c for c in self.checks if c.name == name)
+
+    def error(self, axis: str) -> TrackingError:
+        return next(e for e in self.tracking if e.axis == axis)
+
+
+def windows(t: np.ndarray, mask: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """Time windows (start, end) of the runs where mask is true."""
+    if not mask.any():
+        return ()
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return tuple((float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True))
+
+
+def check_range(
+    name: str, unit: str, t: np.ndarray, x: np.ndarray, low: float, high: float, can_bind: bool = True
+) -> LimitCheck:
+    """Check low <= x <= high on every sample."""
+    margins = np.minimum(high - x, x - low)
+    i = int(np.argmin(margins))
+    margin = float(margins[i])
+    bound = high if high - x[i] <= x[i] - low else low
+    scale = abs(bound) if np.isfinite(bound) and bound != 0 else max(abs(low), abs(high), 1.0)
+    tol = 1e-9 * max(1.0, scale)
+    violated = margin < -tol
+    binding = can_bind and not violated and margin <= BINDING_FRACTION * scale
+    return LimitCheck(name, unit, float(low), float(high), float(x[i]), float(t[i]), margin,
+                      bool(binding), bool(violated), windows(t, margins < -tol))
+
+
+def onset_rates(t: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Onset rates (g/s) between consecutive samples, stamped at each interval's end."""
+    return t[1:], np.diff(g, axis=0) / np.diff(t)[:, None]
+
+
+def verify(plan: Plan, machine: Machine) -> Verification:
+    """All limit checks and tracking errors of a plan, G recomputed from its joints."""
+    t = plan.t
+    g = achieved_g(plan.joints, machine)
+    checks = []
+    for joint in machine.joints:
+        acc = plan.column({"arm": "psi_dd", "roll": "phi_dd", "pitch": "theta_dd"}[joint.name])
+        a = joint.max_acceleration
+        checks.append(check_range(f"{joint.name}.acceleration", "rad/s²", t, acc, -a, a))
+    v = machine.arm.max_speed if machine.arm.max_speed is not None else np.inf
+    checks.append(check_range("arm.speed", "rad/s", t, plan.column("psi_d"), -v, v))
+    for joint, col in ((machine.roll, "phi"), (machine.pitch, "theta")):
+        if joint.min_angle is not None and joint.max_angle is not None:
+            checks.append(check_range(f"{joint.name}.angle", "rad", t, plan.column(col),
+                                      joint.min_angle, joint.max_angle))
+    for i, axis in enumerate(machine.axes):
+        checks.append(check_range(f"{axis.name}.range", "g", t, g[:, i], axis.min_g, axis.max_g))
+    if len(t) > 1:
+        tr, rates = onset_rates(t, g)
+        for i, axis in enumerate(machine.axes):
+            r = axis.max_onset
+            checks.append(check_range(f"{axis.name}.onset", "g/s", tr, rates[:, i], -r, r))
+    mag = np.linalg.norm(g, axis=1)
+    checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf, can_bind=False))
+    return Verification(tuple(checks), tracking_errors(t, g, plan.g_ref))
+
+
+def tracking_errors(t: np.ndarray, g: np.ndarray, g_ref: np.ndarray) -> tuple[TrackingError, ...]:
+    """Per-axis and |G| errors of achieved against demanded G."""
+    errs = [g[:, i] - g_ref[:, i] for i in range(3)]
+    errs.append(np.linalg.norm(g, axis=1) - np.linalg.norm(g_ref, axis=1))
+    out = []
+    for name, e in zip((*AXES, "|g|"), errs, strict=True):
+        i = int(np.argmax(np.abs(e)))
+        out.append(TrackingError(name, float(np.sqrt(np.mean(e**2))), float(abs(e[i])), float(t[i])))
+    return tuple(out)

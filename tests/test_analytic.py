@@ -1,0 +1,90 @@
+"""The paper's analytic inverse kinematics (section 6) on the section-7 verification profile."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from htc_plan.analytic import plan_analytic, roll_angle
+from htc_plan.demand import Segment, demand_from_segments
+from htc_plan.kinematics import cabin_g
+from htc_plan.machine import default_machine
+from htc_plan.problem import Problem
+from htc_plan.verify import verify
+
+
+@pytest.fixture(scope="module")
+def plan(verification_problem):
+    return plan_analytic(verification_problem)
+
+
+def at(plan, t_s, column):
+    return plan.column(column)[np.searchsorted(plan.t, t_s)]
+
+
+def test_checkpoints(plan):
+    """Paper, section 7 (and model.md): ψ̇ ≈ 1.104 rad/s at 1.41 g and ≈ 2.693 rad/s at 6 g."""
+    assert at(plan, 15.0, "psi_d") == pytest.approx(1.104, abs=0.002)   # 1.41 g baseline hold
+    assert at(plan, 30.0, "psi_d") == pytest.approx(2.693, abs=0.002)   # 6 g plateau
+
+
+def test_reversal_tracks_the_whole_profile(plan):
+    """The default offset method is exact in |G|; roll and pitch then give Gx, Gy, Gz exactly."""
+    assert np.abs(plan.g - plan.g_ref).max() < 1e-4
+
+
+def test_elliptic_tracks_outside_the_offset(verification_problem):
+    """The paper's Jacobi-elliptic method (6.10-6.12): exact up to its 5-term series outside the
+    offset (38.58-40.11 s in our file), overshooting |G| in and after the offset."""
+    p = plan_analytic(verification_problem.with_settings(arm_offset="elliptic"))
+    outside = (p.t < 38.5) | (p.t > 42.0)
+    err = np.abs(np.linalg.norm(p.g, axis=1) - np.linalg.norm(p.g_ref, axis=1))
+    assert err[outside].max() < 0.05  # the 5-term series of 6.11 is coarse near sn's peak
+    assert err[~outside].max() > 0.1  # no real C1 in the offset: the arm lags, |G| overshoots
+    assert at(p, 15.0, "psi_d") == pytest.approx(1.104, abs=0.003)
+
+
+def test_corners_break_the_angular_acceleration_limits(plan, htc07):
+    """Exact tracking of a corner needs an unbounded pitch acceleration (model.md, section 7)."""
+    v = verify(plan, htc07)
+    assert v.check("pitch.acceleration").violated
+    assert abs(v.check("pitch.acceleration").peak) > 100 * htc07.pitch.max_acceleration
+    assert not v.check("arm.acceleration").violated
+
+
+def test_printed_root_6_18_has_the_wrong_sign():
+    """model.md: with Gx0 = 1 and Gy = 0.5 the root printed in 6.18 gives 65.7°, making Gy = −0.5;
+    the right root is 24.3°, which ours returns."""
+    gx0, gy = 1.0, 0.5
+    printed = np.arctan((gx0 + gy * np.sqrt(1 - gy**2 + gx0**2)) / (1 - gy**2))
+    assert np.degrees(printed) == pytest.approx(65.7, abs=0.05)
+    assert gx0 * np.cos(printed) - np.sin(printed) == pytest.approx(-0.5, abs=1e-9)
+    ours = roll_angle(np.array([gy]), np.array([gx0]))[0]
+    assert np.degrees(ours) == pytest.approx(24.3, abs=0.05)
+    assert gx0 * np.cos(ours) - np.sin(ours) == pytest.approx(0.5, abs=1e-12)
+
+
+def test_pitch_compensation_for_pure_gz(plan, htc07):
+    """End of section 6: θ_C = arctan(a_t / sqrt(a_n² + 1)) (in g) cancels the Gx of the
+    tangential acceleration; sign as in 5.1 (Gy0 = −a_t)."""
+    d, g = htc07.arm_length_m, htc07.gravity_m_per_s2
+    a_t = -d * plan.column("psi_dd") / g
+    a_n = d * plan.column("psi_d") ** 2 / g
+    assert np.allclose(plan.column("theta"), np.arctan(a_t / np.sqrt(a_n**2 + 1)), atol=1e-9)
+
+
+levels = st.tuples(st.floats(-3, 3), st.floats(-2, 2), st.floats(1.2, 6.0))
+
+
+@settings(max_examples=30, deadline=None)
+@given(levels, levels, st.floats(0.3, 4.0), st.floats(1.0, 4.0))
+def test_inverse_then_forward_returns_the_demand(start, level, onset, hold):
+    """Random feasible demands (|G| >= 1 throughout, from a 3 s hold so that an offset can begin
+    early): forward kinematics of the inverse returns the demand."""
+    axes = {a: [Segment(start[i], None, 3.0), Segment(level[i], onset, hold)]
+            for i, a in enumerate(("gx", "gy", "gz"))}
+    demand = demand_from_segments("random", start, axes)
+    p = plan_analytic(Problem("random", default_machine(), demand, rate_hz=200.0))
+    achieved = np.column_stack(cabin_g(p.column("psi_d"), p.column("psi_dd"), p.column("phi"),
+                                       p.column("theta"), 8.0, 9.81))
+    assert np.abs(achieved - p.g_ref).max() < 1e-4

@@ -1,0 +1,74 @@
+"""The htc-plan command: verbs, outputs, exit codes (public contracts)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from htc_plan.cli import main
+from htc_plan.plan import CSV_COLUMNS, read_plan_csv
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+VERIFICATION = str(PROBLEMS / "paper-verification.toml")
+
+
+def run(*args):
+    """The console entry point in a subprocess, as a user runs it."""
+    return subprocess.run([sys.executable, "-m", "htc_plan.cli", *args], capture_output=True, text=True)
+
+
+def test_check_verification_profile(capsys):
+    assert main(["check", VERIFICATION]) == 0
+    out = capsys.readouterr().out
+    assert "No infeasibility" in out and "60.11 s" in out
+
+
+def test_analytic_plan_breaks_limits_and_says_so(tmp_path, capsys):
+    code = main(["plan", VERIFICATION, "--method", "analytic", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "pitch.acceleration" in out and "VIOLATED" in out
+    info = json.loads((tmp_path / "summary.json").read_text())
+    assert info["method"] == "analytic" and info["exit_code"] == 1 and info["success"] is False
+    assert "pitch.acceleration" in info["violated"] and "roll.acceleration" in info["violated"]
+    assert {"rms", "max", "max_time_s"} <= set(info["tracking"]["gz"])
+    assert info["run_time_s"] > 0
+    header = (tmp_path / "plan.csv").read_text().split("\n", 1)[0]
+    assert header == ",".join(CSV_COLUMNS)
+    plan = read_plan_csv(tmp_path / "plan.csv")
+    assert len(plan.t) == info["demand"]["samples"] == 12023
+    assert np.allclose(np.diff(plan.t), 0.005)
+
+
+def test_feasible_csv_demand_exits_0(tmp_path):
+    demand = tmp_path / "steady.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,2.5\n10,0,0,2.5\n")
+    res = run("plan", str(demand), "--method", "analytic", "--out", str(tmp_path / "o"))
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["success"] is True
+
+
+def test_hypogravity_check_exits_1(tmp_path):
+    demand = tmp_path / "zero.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,1\n2,0,0,0\n4,0,0,0\n")
+    res = run("check", str(demand))
+    assert res.returncode == 1 and "hypogravity" in res.stdout
+
+
+def test_bad_input_one_line_exit_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[demand]\n[[demand.gz]]\nlevel_g = 2\nonset_g_per_s = -1\n')
+    res = run("plan", str(bad), "--out", str(tmp_path / "o"))
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
+    assert "demand.gz[0].onset_g_per_s" in res.stderr and "-1" in res.stderr
+    assert not (tmp_path / "o" / "plan.csv").exists()
+
+
+def test_missing_file_and_usage_exit_2(tmp_path):
+    res = run("plan", str(tmp_path / "nope.toml"))
+    assert res.returncode == 2 and "cannot be read" in res.stderr and "Traceback" not in res.stderr
+    assert run("fly").returncode == 2
