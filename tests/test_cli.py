@@ -72,3 +72,49 @@ def test_missing_file_and_usage_exit_2(tmp_path):
     res = run("plan", str(tmp_path / "nope.toml"))
     assert res.returncode == 2 and "cannot be read" in res.stderr and "Traceback" not in res.stderr
     assert run("fly").returncode == 2
+
+
+def test_optimal_is_the_default_and_keeps_every_limit(tmp_path):
+    """The verification profile (paper, section 7) planned by the NLP: exit 0, nothing violated."""
+    res = run("plan", VERIFICATION, "--out", str(tmp_path))
+    assert res.returncode == 0, res.stdout + res.stderr
+    info = json.loads((tmp_path / "summary.json").read_text())
+    assert info["method"] == "optimal" and info["success"] is True and info["violated"] == []
+    solver = info["solver"]
+    assert solver["success"] and solver["iterations"] > 0 and solver["setup_s"] > 0 and solver["solve_s"] > 0
+    assert {"status", "message", "objective", "constraint_violation"} <= set(solver)
+    assert info["tracking"]["gz"]["max"] < 0.2
+    assert "pitch.acceleration" in info["binding"]
+
+
+def test_solver_failure_exits_1_with_a_reason(tmp_path):
+    res = run("plan", VERIFICATION, "--max-iter", "1", "--out", str(tmp_path))
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    info = json.loads((tmp_path / "summary.json").read_text())
+    assert info["success"] is False and info["solver"]["success"] is False
+    assert "did not converge" in info["solver"]["message"]
+
+
+def test_compare_writes_every_plan_and_the_table(tmp_path):
+    demand = tmp_path / "short.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n2,0,0,1.4\n2.5,0,0,4\n6,0,0,4\n")
+    res = run("compare", str(demand), "--out", str(tmp_path / "cmp"))
+    assert res.returncode == 0, res.stdout + res.stderr
+    for method in ("analytic", "optimal"):
+        assert method in res.stdout
+        assert (tmp_path / "cmp" / method / "plan.csv").exists()
+    table = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    rows = {r["method"]: r for r in table["rows"]}
+    assert rows["optimal"]["violated"] == [] and rows["analytic"]["violated"] != []
+
+
+def test_infeasible_demand_still_plans_and_reports_departures(tmp_path):
+    """0 g (hypogravity) for 3 s: the closest feasible plan, exit 1, deviations with reasons."""
+    demand = tmp_path / "zero.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,1.5\n3,0,0,1.5\n3.5,0,0,0\n6.5,0,0,0\n7,0,0,1.5\n10,0,0,1.5\n")
+    res = run("plan", str(demand), "--out", str(tmp_path / "o"))
+    assert res.returncode == 1
+    info = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert info["violated"] == [] and info["demand"]["findings"][0]["kind"] == "hypogravity"
+    low = [d for d in info["deviations"] if d["start_s"] < 5.0 < d["end_s"]]
+    assert len(low) == 1 and low[0]["max_error"]["gz"] > 0.9 and low[0]["start_s"] < 4.0

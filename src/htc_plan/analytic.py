@@ -115,7 +115,7 @@ def roll_angle(gy_ref: np.ndarray, gx0: np.ndarray) -> np.ndarray:
     """Roll (rad) from 5.3₂ with Gz0 = 1: φ = −α + arccos(Gy/R), unwrapped to be continuous."""
     r = np.hypot(gx0, 1.0)
     alpha = np.arctan2(1.0, gx0)
-    return np.unwrap(-alpha + np.arccos(np.clip(gy_ref / r, -1.0, 1.0)))
+    return continuous(-alpha + np.arccos(np.clip(gy_ref / r, -1.0, 1.0)))
 
 
 def pitch_angle(gx_ref: np.ndarray, gz_ref: np.ndarray, s: np.ndarray, gy0: np.ndarray) -> np.ndarray:
@@ -131,7 +131,12 @@ def pitch_angle(gx_ref: np.ndarray, gz_ref: np.ndarray, s: np.ndarray, gy0: np.n
         idx = np.maximum.accumulate(np.where(sign != 0, np.arange(len(sign)), 0))
         idx[: nonzero[0]] = nonzero[0]
         sign = sign[idx]
-    return np.unwrap(np.where(sign >= 0, beta + x, beta + np.pi - x))
+    return continuous(np.where(sign >= 0, beta + x, beta + np.pi - x))
+
+
+def continuous(angle: np.ndarray) -> np.ndarray:
+    """Angles (rad) made continuous in time, starting within (−π, π], as far from ±2π as can be."""
+    return np.unwrap(np.mod(angle + np.pi, 2 * np.pi) - np.pi)
 
 
 def backward_rates(angle: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -14,24 +14,45 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
 from .diagnose import diagnose
 from .errors import ProblemError
 from .plan import Plan
-from .problem import Problem, load_problem
-from .report import demand_text, findings_text, limit_table, summary, tracking_table
-from .verify import verify
+from .problem import SOLVERS, Problem, load_problem
+from .report import (
+    compare_row,
+    compare_table,
+    demand_text,
+    findings_text,
+    limit_table,
+    summary,
+    tracking_table,
+)
+from .verify import Verification, deviations, verify
 
 EXIT_OK, EXIT_LIMIT, EXIT_INPUT = 0, 1, 2
 
 
-def planners() -> dict[str, Callable[..., Plan]]:
-    """Planner functions by method name."""
+def planners() -> dict[str, Callable[[Problem, bool], Plan]]:
+    """Planner functions by method name: (problem, verbose) -> Plan."""
     from .analytic import plan_analytic
+    from .optimal import plan_optimal
 
-    return {"analytic": plan_analytic}
+    return {
+        "analytic": lambda problem, verbose: plan_analytic(problem),
+        "optimal": lambda problem, verbose: plan_optimal(problem, verbose=verbose),
+    }
+
+
+def _add_planner_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--solver", choices=SOLVERS, help="NLP solver for the optimal planner")
+    p.add_argument("--control-dt", type=float, metavar="S", help="control grid of the optimal planner (s)")
+    p.add_argument("--max-iter", type=int, metavar="N", help="iteration limit of the optimal planner")
+    p.add_argument("--verbose", action="store_true", help="show the solver's iterations")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -42,11 +63,15 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("file", help="problem .toml or demand .csv")
     pl = sub.add_parser("plan", help="plan a problem and verify every machine limit")
     pl.add_argument("file", help="problem .toml or demand .csv")
-    pl.add_argument("--method", choices=sorted(planners()), help="planner (default: the problem's)")
+    pl.add_argument("--method", choices=sorted(planners()),
+                    help="planner (default: the problem's, else optimal)")
     pl.add_argument("--out", type=Path, help="folder for plan.csv and summary.json")
     pl.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
-    pl.add_argument("--verbose", action="store_true", help="show the solver's iterations")
-    pl.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    _add_planner_options(pl)
+    cp = sub.add_parser("compare", help="run every planner on a problem and tabulate them side by side")
+    cp.add_argument("file", help="problem .toml or demand .csv")
+    cp.add_argument("--out", type=Path, help="folder for each plan and compare.json")
+    _add_planner_options(cp)
     return p
 
 
@@ -55,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.verb == "check":
             return cmd_check(args)
+        if args.verb == "compare":
+            return cmd_compare(args)
         return cmd_plan(args)
     except ProblemError as exc:
         print(f"htc-plan: {exc.line()}", file=sys.stderr)
@@ -72,24 +99,81 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_LIMIT if findings else EXIT_OK
 
 
-def cmd_plan(args: argparse.Namespace) -> int:
-    start = time.perf_counter()
+def _load(args: argparse.Namespace) -> Problem:
+    """The problem with the command line's planner options applied (validated like the file's)."""
     problem = load_problem(args.file)
-    if args.method:
-        problem = problem.with_settings(method=args.method)
-    if args.out is not None:
-        _check_writable(args.out)
-    findings = diagnose(problem)
-    plan = planners()[problem.settings.method](problem)
+    changes: dict[str, object] = {}
+    if getattr(args, "method", None):
+        changes["method"] = args.method
+    if args.solver:
+        changes["solver"] = args.solver
+    if args.control_dt is not None:
+        if not (math.isfinite(args.control_dt) and problem.dt <= args.control_dt <= 10.0):
+            raise ProblemError("command line", "--control-dt", args.control_dt,
+                               f"must be from the output step {problem.dt:g} s to 10 s")
+        changes["control_dt_s"] = args.control_dt
+    if args.max_iter is not None:
+        if args.max_iter < 1:
+            raise ProblemError("command line", "--max-iter", args.max_iter, "must be at least 1")
+        changes["max_iter"] = args.max_iter
+    return problem.with_settings(**changes) if changes else problem
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One planner's run: its plan, verification, exit code and summary.json contents."""
+
+    plan: Plan
+    verification: Verification
+    code: int
+    info: dict[str, object]
+
+
+def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool) -> Outcome:  # noqa: ANN001
+    start = time.perf_counter()
+    plan = planners()[method](problem.with_settings(method=method), verbose)
     verification = verify(plan, problem.machine)
     solver_ok = plan.solver is None or plan.solver.success
     code = EXIT_OK if (verification.ok and solver_ok and not findings) else EXIT_LIMIT
     info = summary(problem, plan, verification, findings, code, time.perf_counter() - start)
-    if not args.quiet:
-        _print_plan(problem, plan, verification, findings)
+    return Outcome(plan, verification, code, info)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    problem = _load(args)
     if args.out is not None:
-        _write_outputs(args.out, plan, info, replace_good=(code == EXIT_OK or args.force))
-    return code
+        _check_writable(args.out)
+    findings = diagnose(problem)
+    out = run_planner(problem, problem.settings.method, findings, args.verbose)
+    if not args.quiet:
+        _print_plan(problem, out.plan, out.verification, findings)
+    if args.out is not None:
+        _write_outputs(args.out, out.plan, out.info, replace_good=(out.code == EXIT_OK or args.force))
+    return out.code
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Every planner on one problem; exit code that of the default method (optimal)."""
+    problem = _load(args)
+    if args.out is not None:
+        _check_writable(args.out)
+    findings = diagnose(problem)
+    outcomes = {m: run_planner(problem, m, findings, args.verbose) for m in planners()}
+    rows = [compare_row(m, o.plan, o.verification, o.info["run_time_s"]) for m, o in outcomes.items()]
+    if not args.quiet:
+        samples = len(problem.demand.grid(problem.rate_hz))
+        print(f"{problem.name}: {samples} samples at {problem.rate_hz:g} Hz")
+        if findings:
+            print(findings_text(findings))
+        print(compare_table(rows))
+    if args.out is not None:
+        for m, o in outcomes.items():
+            (args.out / m).mkdir(exist_ok=True)
+            _write_outputs(args.out / m, o.plan, o.info, replace_good=True)
+        table = {"problem": problem.source, "rows": rows, "findings": [f.as_dict() for f in findings]}
+        text = json.dumps(_jsonable(table), indent=2, allow_nan=False)
+        write_atomic(args.out / "compare.json", text + "\n")
+    return outcomes["optimal"].code
 
 
 def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN001
@@ -102,6 +186,10 @@ def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN
         print(findings_text(findings))
     print(limit_table(v))
     print(tracking_table(v))
+    for d in deviations(plan, v):
+        errs = ", ".join(f"{k} {e:.3f}" for k, e in d.max_error.items())
+        print(f"departs {d.start_s:.2f}-{d.end_s:.2f} s (max error g: {errs}); limits there: "
+              f"{', '.join(d.limits) or 'none'}")
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"
     print(f"violated: {bad}\nbinding: {binding}")

@@ -19,14 +19,14 @@ SOLVERS = ("ipopt", "fatrop")
 class PlannerSettings:
     """How to plan. Times in s; weights on the (x, y, z) squared G error."""
 
-    method: str = "analytic"
+    method: str = "optimal"
     arm_offset: str = "reversal"
     control_dt_s: float = 0.05
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     regularisation: float = 1e-6
     solver: str = "ipopt"
     max_iter: int = 500
-    tol: float = 1e-8
+    tol: float = 1e-10
     time_limit_s: float | None = None
 
     def as_dict(self) -> dict[str, object]:

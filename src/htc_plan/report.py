@@ -8,7 +8,7 @@ from . import __version__
 from .diagnose import Finding
 from .plan import Plan
 from .problem import Problem
-from .verify import LimitCheck, Verification
+from .verify import LimitCheck, Verification, deviations
 
 
 def fmt_windows(ws: tuple[tuple[float, float], ...], most: int = 3) -> str:
@@ -99,9 +99,35 @@ def summary(
             "findings": [f.as_dict() for f in findings],
         },
         "tracking": {e.axis: e.as_dict() for e in verification.tracking},
+        "deviations": [d.as_dict() for d in deviations(plan, verification)],
         "limits": [c.as_dict() for c in verification.checks],
         "violated": [c.name for c in verification.violated],
         "binding": [c.name for c in verification.binding],
         "solver": plan.solver.as_dict() if plan.solver is not None else None,
         "run_time_s": run_time_s,
     }
+
+
+def compare_row(method: str, plan: Plan, v: Verification, run_time_s: float) -> dict[str, object]:
+    """One planner's line of the comparison."""
+    return {
+        "method": method,
+        "tracking": {e.axis: {"rms": e.rms, "max": e.max} for e in v.tracking},
+        "violated": [c.name for c in v.violated],
+        "binding": [c.name for c in v.binding],
+        "solver_success": plan.solver.success if plan.solver is not None else True,
+        "run_time_s": run_time_s,
+    }
+
+
+def compare_table(rows: list[dict[str, object]]) -> str:
+    """Tracking RMS/max per axis and |G|, limits violated and binding, run time, per planner."""
+    axes = ("gx", "gy", "gz", "|g|")
+    header = ["method", *[f"{a} rms/max g" for a in axes], "violated", "binding", "time s"]
+    body = []
+    for r in rows:
+        tr = r["tracking"]
+        body.append([str(r["method"]), *[f"{tr[a]['rms']:.3g}/{tr[a]['max']:.3g}" for a in axes],
+                     ", ".join(r["violated"]) or "none", ", ".join(r["binding"]) or "none",
+                     f"{r['run_time_s']:.3f}"])
+    return _table(header, body)

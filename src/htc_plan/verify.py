@@ -27,10 +27,12 @@ class LimitCheck:
     binding: bool
     violated: bool
     windows: tuple[tuple[float, float], ...]
+    binding_windows: tuple[tuple[float, float], ...] = ()
 
     def as_dict(self) -> dict[str, object]:
         d = dict(self.__dict__)
         d["windows"] = [list(w) for w in self.windows]
+        d["binding_windows"] = [list(w) for w in self.binding_windows]
         return d
 
 
@@ -85,17 +87,19 @@ def windows(t: np.ndarray, mask: np.ndarray) -> tuple[tuple[float, float], ...]:
 def check_range(
     name: str, unit: str, t: np.ndarray, x: np.ndarray, low: float, high: float, can_bind: bool = True
 ) -> LimitCheck:
-    """Check low <= x <= high on every sample."""
-    margins = np.minimum(high - x, x - low)
+    """Check low <= x <= high on every sample; binding within 1 % of the nearer bound."""
+    upper = high - x <= x - low
+    margins = np.where(upper, high - x, x - low)
+    bound = np.where(upper, high, low)
+    fallback = max([abs(b) for b in (low, high) if np.isfinite(b)] + [1.0])
+    finite = np.isfinite(bound) & (bound != 0)
+    scale = np.where(finite, np.abs(np.where(finite, bound, 1.0)), fallback)
+    tol = 1e-9 * np.maximum(1.0, scale)
+    broken = margins < -tol
+    near = ~broken & (margins <= BINDING_FRACTION * scale) if can_bind else np.zeros_like(broken)
     i = int(np.argmin(margins))
-    margin = float(margins[i])
-    bound = high if high - x[i] <= x[i] - low else low
-    scale = abs(bound) if np.isfinite(bound) and bound != 0 else max(abs(low), abs(high), 1.0)
-    tol = 1e-9 * max(1.0, scale)
-    violated = margin < -tol
-    binding = can_bind and not violated and margin <= BINDING_FRACTION * scale
-    return LimitCheck(name, unit, float(low), float(high), float(x[i]), float(t[i]), margin,
-                      bool(binding), bool(violated), windows(t, margins < -tol))
+    return LimitCheck(name, unit, float(low), float(high), float(x[i]), float(t[i]), float(margins[i]),
+                      bool(near[i]), bool(broken.any()), windows(t, broken), windows(t, near))
 
 
 def onset_rates(t: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -138,4 +142,35 @@ def tracking_errors(t: np.ndarray, g: np.ndarray, g_ref: np.ndarray) -> tuple[Tr
     for name, e in zip((*AXES, "|g|"), errs, strict=True):
         i = int(np.argmax(np.abs(e)))
         out.append(TrackingError(name, float(np.sqrt(np.mean(e**2))), float(abs(e[i])), float(t[i])))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """A stretch where the plan departs from the demand by more than a threshold (g, s)."""
+
+    start_s: float
+    end_s: float
+    max_error: dict[str, float]
+    limits: tuple[str, ...]
+
+    def as_dict(self) -> dict[str, object]:
+        return dict(self.__dict__, limits=list(self.limits))
+
+
+def deviations(plan: Plan, verification: Verification, threshold_g: float = 0.05,
+               pad_s: float = 0.5) -> tuple[Deviation, ...]:
+    """Where and by how much the plan departs from the demand, and which limits bind or break
+    within pad_s of each stretch (the reasons it cannot follow)."""
+    err = plan.g - plan.g_ref
+    mag = np.linalg.norm(plan.g, axis=1) - np.linalg.norm(plan.g_ref, axis=1)
+    worst = np.maximum(np.abs(err).max(axis=1), np.abs(mag))
+    out = []
+    for a, b in windows(plan.t, worst > threshold_g):
+        sel = (plan.t >= a) & (plan.t <= b)
+        max_error = {ax: float(np.abs(err[sel, i]).max()) for i, ax in enumerate(AXES)}
+        max_error["|g|"] = float(np.abs(mag[sel]).max())
+        near = tuple(c.name for c in verification.checks
+                     if any(w0 <= b + pad_s and w1 >= a - pad_s for w0, w1 in c.binding_windows + c.windows))
+        out.append(Deviation(a, b, max_error, near))
     return tuple(out)

@@ -1,0 +1,482 @@
+"""The whole profile as one nonlinear program (casadi), multiple shooting on a control grid.
+
+States at each node (6): arm speed ψ̇ and acceleration ψ̈, roll φ and its rate, pitch θ and its
+rate. Controls on each interval (3, piecewise constant): arm jerk, roll and pitch angular
+accelerations. The joints are chains of integrators, integrated exactly (polynomials), so the
+shooting constraints are linear; all nonlinearity is in the output map 5.3 and the onset rates.
+
+    minimise   Σ_k w_k · Σ_axes weight·(G(x_k) − G_ref(t_k))²  +  ρ·h·Σ_k |u_k / u_max|²
+    subject to x_{k+1} = A x_k + B u_k                 (exact integration)
+               |ψ̈| <= arm limit, |φ̈|, |θ̈| <= roll, pitch limits, |ψ̇| <= arm top speed
+               φ, θ in their ranges;  G(x_k) in each axis's range
+               |G'(x_k, u_k)|, |G'(x_{k+1}, u_k)| <= onset limit   (both ends of each interval)
+               x_0 = the steady state of the first demand sample
+
+w_k are trapezoid weights (s), so the first term is the time integral of the squared error.
+The regularisation ρ (default 1e-6) makes the optimum unique where G is insensitive to a control
+and keeps controls from chattering between nodes, which the node-based objective cannot see; at
+full control authority it costs as much as a 1e-3 g error, far below what it could distort.
+The onset rate G' involves the jerk since G depends on ψ̈ (model.md). Every variable is scaled by
+its machine limit inside; users see SI units only. No square roots appear, so all derivatives
+exist at zero speed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from .analytic import pitch_angle, plan_analytic, roll_angle
+from .kinematics import arm_frame_g, cabin_g, cabin_g_rate, steady_arm_speed
+from .machine import Machine
+from .plan import Plan, SolverReport, make_plan
+from .problem import Problem
+from .verify import Verification, verify
+
+NX, NU = 6, 3
+TIGHTEN_ROUNDS = 4
+SYM = ca.MX  # the NLP graph: MX over one mapped SX stage function builds in a fraction of SX's time
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Control grid: n intervals of h seconds from t0."""
+
+    t0: float
+    h: float
+    n: int
+
+    @property
+    def nodes(self) -> np.ndarray:
+        return self.t0 + self.h * np.arange(self.n + 1)
+
+
+def control_grid(problem: Problem) -> Grid:
+    duration = problem.demand.duration_s
+    n = max(1, int(round(duration / problem.settings.control_dt_s)))
+    return Grid(float(problem.demand.t[0]), duration / n, n)
+
+
+@dataclass(frozen=True)
+class Scales:
+    """Physical value = scale × decision variable."""
+
+    x: np.ndarray
+    u: np.ndarray
+
+
+def scales(m: Machine) -> Scales:
+    rate = 2.0  # rad/s, roll and pitch rates (no machine limit; typical magnitude)
+    return Scales(
+        x=np.array([m.arm.max_speed or 4.0, max(m.arm.max_acceleration, 1e-3), 1.0, rate, 1.0, rate]),
+        u=np.array([jerk_bound(m), max(m.roll.max_acceleration, 1e-3), max(m.pitch.max_acceleration, 1e-3)]),
+    )
+
+
+def jerk_bound(m: Machine) -> float:
+    """A numerical safeguard on the arm's jerk (rad/s³), ten times the jerk whose tangential load
+    alone would change G at the fastest onset limit; the onset constraints bind long before it."""
+    return 10.0 * max(a.max_onset for a in m.axes) * m.gravity_m_per_s2 / m.arm_length_m
+
+
+def _step_matrices(h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact integration over h of the chains (ψ̇, ψ̈ | jerk), (φ, φ̇ | φ̈), (θ, θ̇ | θ̈)."""
+    a = np.eye(NX)
+    b = np.zeros((NX, NU))
+    for i, (p, r) in enumerate(((0, 1), (2, 3), (4, 5))):
+        a[p, r] = h
+        b[p, i] = h * h / 2
+        b[r, i] = h
+    return a, b
+
+
+@dataclass(frozen=True)
+class _NLP:
+    solver: ca.Function
+    g_kinds: np.ndarray  # per constraint: 0 dynamics, 1..3 onset x,y,z, 4..6 range x,y,z
+    setup_s: float
+    n_vars: int
+    n_cons: int
+
+
+def _pack_index(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Variable order x0, u0, x1, u1, ..., xN (stage-wise, for a banded KKT system)."""
+    stride = NX + NU
+    xi = (np.arange(n + 1)[:, None] * stride + np.arange(NX)[None, :])
+    ui = (np.arange(n)[:, None] * stride + NX + np.arange(NU)[None, :])
+    return xi, ui
+
+
+@lru_cache(maxsize=16)
+def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float,
+           solver: str, max_iter: int, tol: float, time_limit: float | None, verbose: bool) -> _NLP:
+    start = time.perf_counter()
+    d, g = m.arm_length_m, m.gravity_m_per_s2
+    sc = scales(m)
+    a_mat, b_mat = _step_matrices(h)
+    onset = np.array([ax.max_onset for ax in m.axes])
+    w = np.array(weights)
+
+    z = ca.SX.sym("x", NX)
+    v = ca.SX.sym("u", NU)
+    zn = ca.SX.sym("xn", NX)
+    p = ca.SX.sym("p", 4)  # G_ref (3), quadrature weight (s)
+    x, u = z * sc.x, v * sc.u
+    gx = ca.vertcat(*cabin_g(x[0], x[1], x[2], x[4], d, g))
+    rate0 = ca.vertcat(*cabin_g_rate(x[0], x[1], u[0], x[2], x[3], x[4], x[5], d, g))
+    x1 = ca.DM(a_mat) @ x + ca.DM(b_mat) @ u  # the state at the interval's end, from x and u alone
+    rate1 = ca.vertcat(*cabin_g_rate(x1[0], x1[1], u[0], x1[2], x1[3], x1[4], x1[5], d, g))
+    dyn = zn - x1 / sc.x  # gap-closing in the form x_{k+1} − F(x_k, u_k), as fatrop's detection needs
+    err = gx - p[:3]
+    cost = p[3] * ca.dot(ca.DM(w), err * err) + reg * h * ca.dot(v, v)
+    cons = ca.vertcat(dyn, rate0 / onset, rate1 / onset, gx)
+    stage = ca.Function("stage", [z, v, zn, p], [cost, cons])
+    term = ca.Function("term", [z, p], [p[3] * ca.dot(ca.DM(w), err * err), gx])
+
+    xi, ui = _pack_index(n)
+    nv = (n + 1) * NX + n * NU
+    wvar = SYM.sym("w", nv)
+    par = SYM.sym("par", 4, n + 1)
+    xs = ca.reshape(wvar[xi.ravel().tolist()], NX, n + 1)
+    us = ca.reshape(wvar[ui.ravel().tolist()], NU, n)
+    costs, conss = stage.map(n)(xs[:, :n], us, xs[:, 1:], par[:, :n])
+    cost_n, g_n = term(xs[:, n], par[:, n])
+    f = ca.sum2(costs) + cost_n
+    gvec = ca.vertcat(ca.reshape(conss, -1, 1), g_n)
+
+    kinds = np.concatenate([np.tile(np.array([0] * NX + [1, 2, 3, 1, 2, 3, 4, 5, 6]), n), [4, 5, 6]])
+
+    opts: dict[str, object] = {"print_time": False, "error_on_fail": False}
+    if solver == "ipopt":
+        opts["ipopt"] = {"max_iter": max_iter, "tol": tol, "print_level": 5 if verbose else 0,
+                         "sb": "yes", "mu_strategy": "adaptive", "constr_viol_tol": 1e-9,
+                         **({"max_wall_time": time_limit} if time_limit else {})}
+    else:
+        opts["structure_detection"] = "auto"
+        opts["equality"] = (kinds == 0).tolist()
+        opts["fatrop"] = {"max_iter": max_iter, "tol": tol, "print_level": 5 if verbose else 0}
+    nlp = ca.nlpsol("htc", solver, {"x": wvar, "p": ca.reshape(par, -1, 1), "f": f, "g": gvec}, opts)
+    return _NLP(nlp, kinds, time.perf_counter() - start, nv, int(gvec.shape[0]))
+
+
+# Limit factors: onset x, y, z; range x, y, z; arm, roll, pitch acceleration; arm speed;
+# roll, pitch angle range.
+N_FACTORS = 12
+MARGIN = 1 - 1e-6  # keeps round-off of the solver's tolerance and of the re-integration inside
+
+
+def bounds(m: Machine, grid: Grid, factor: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, ...]:
+    """lbx, ubx, lbg, ubg of the scaled NLP, every limit multiplied by its factor."""
+    n, sc = grid.n, scales(m)
+    f = factor * MARGIN
+    xi, ui = _pack_index(n)
+    lbx, ubx = np.full((n + 1, NX), -np.inf), np.full((n + 1, NX), np.inf)
+    vmax = (m.arm.max_speed if m.arm.max_speed is not None else np.inf) * f[9]
+    lbx[:, 0], ubx[:, 0] = -vmax / sc.x[0], vmax / sc.x[0]
+    amax = m.arm.max_acceleration * f[6] / sc.x[1]
+    lbx[:, 1], ubx[:, 1] = -amax, amax
+    for col, joint, fi in ((2, m.roll, 10), (4, m.pitch, 11)):
+        if joint.min_angle is not None and joint.max_angle is not None:
+            lbx[:, col], ubx[:, col] = joint.min_angle * f[fi], joint.max_angle * f[fi]
+    lbx[0], ubx[0] = x0 / sc.x, x0 / sc.x
+    ulim = np.array([jerk_bound(m), m.roll.max_acceleration * f[7], m.pitch.max_acceleration * f[8]]) / sc.u
+    lb, ub = np.empty((n + 1) * NX + n * NU), np.empty((n + 1) * NX + n * NU)
+    lb[xi], ub[xi] = lbx, ubx
+    lb[ui], ub[ui] = np.tile(-ulim, (n, 1)), np.tile(ulim, (n, 1))
+    lo, hi = np.zeros(NX + 9), np.zeros(NX + 9)
+    lo[NX:NX + 6], hi[NX:NX + 6] = -np.tile(f[:3], 2), np.tile(f[:3], 2)
+    rng_lo = np.array([ax.min_g for ax in m.axes]) * f[3:6]
+    rng_hi = np.array([ax.max_g for ax in m.axes]) * f[3:6]
+    lo[NX + 6:], hi[NX + 6:] = rng_lo, rng_hi
+    lbg = np.concatenate([np.tile(lo, n), rng_lo])
+    ubg = np.concatenate([np.tile(hi, n), rng_hi])
+    return lb, ub, lbg, ubg
+
+
+# --- warm starts ---------------------------------------------------------------------------
+
+def initial_state(problem: Problem) -> np.ndarray:
+    """The steady state of the first demand sample: ψ̈ = 0, roll and pitch at rest."""
+    m = problem.machine
+    g0 = problem.demand.g[:1]
+    x = quasi_static(m, g0)
+    x[:, [1, 3, 5]] = 0.0
+    return x[0]
+
+
+def quasi_static(m: Machine, g_ref: np.ndarray) -> np.ndarray:
+    """Each sample's steady-state arm speed and angles (ψ̈ = 0), rates from differences: (n, 6)."""
+    d, gr = m.arm_length_m, m.gravity_m_per_s2
+    v = np.minimum(steady_arm_speed(np.linalg.norm(g_ref, axis=1), d, gr), m.arm.max_speed or np.inf)
+    gx0, gy0, gz0 = arm_frame_g(v, np.zeros_like(v), d, gr)
+    phi = roll_angle(g_ref[:, 1], gx0)
+    s = gx0 * np.sin(phi) + gz0 * np.cos(phi)
+    theta = pitch_angle(g_ref[:, 0], g_ref[:, 2], s, gy0)
+    return np.column_stack([v, np.zeros_like(v), phi, np.zeros_like(v), theta, np.zeros_like(v)])
+
+
+def guess_from_states(m: Machine, grid: Grid, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Node states (n+1, 6) and controls (n, 3) from node values of ψ̇, ψ̈, φ, θ: rates and
+    controls by differences on the control grid, clipped to the machine's limits."""
+    x = states.copy()
+    h = grid.h
+    for p in (2, 4):
+        x[:, p + 1] = np.gradient(x[:, p], h) if len(x) > 2 else 0.0
+    x[:, 1] = np.clip(x[:, 1], -m.arm.max_acceleration, m.arm.max_acceleration)
+    u = np.diff(x[:, [1, 3, 5]], axis=0) / h
+    lim = np.array([jerk_bound(m), m.roll.max_acceleration, m.pitch.max_acceleration])
+    return x, np.clip(u, -lim, lim)
+
+
+def guess_from_plan(m: Machine, grid: Grid, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+    """A warm start from any plan (analytic, limited, ...) sampled at the control nodes."""
+    states = np.zeros((grid.n + 1, NX))
+    for i, c in ((0, "psi_d"), (1, "psi_dd"), (2, "phi"), (4, "theta")):
+        states[:, i] = np.interp(grid.nodes, plan.t, plan.column(c))
+    return guess_from_states(m, grid, states)
+
+
+def rollout(x0: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+    """Node states from x0 under piecewise-constant controls, integrated exactly."""
+    a, b = _step_matrices(h)
+    x = np.empty((len(u) + 1, NX))
+    x[0] = x0
+    for k in range(len(u)):
+        x[k + 1] = a @ x[k] + b @ u[k]
+    return x
+
+
+def dense(grid: Grid, x: np.ndarray, u: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Joint columns ψ, ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈ at times t from the exact polynomials."""
+    h = grid.h
+    psi_nodes = np.concatenate([[0.0], np.cumsum(x[:-1, 0] * h + x[:-1, 1] * h**2 / 2 + u[:, 0] * h**3 / 6)])
+    k = np.clip(((t - grid.t0) / h).astype(int), 0, grid.n - 1)
+    tau = t - grid.nodes[k]
+    xs, us = x[k], u[k]
+    j = us[:, 0]
+    psi_dd = xs[:, 1] + j * tau
+    psi_d = xs[:, 0] + xs[:, 1] * tau + j * tau**2 / 2
+    psi = psi_nodes[k] + xs[:, 0] * tau + xs[:, 1] * tau**2 / 2 + j * tau**3 / 6
+    cols = [psi, psi_d, psi_dd]
+    for p, i in ((2, 1), (4, 2)):
+        acc = us[:, i]
+        cols += [xs[:, p] + xs[:, p + 1] * tau + acc * tau**2 / 2, xs[:, p + 1] + acc * tau, acc]
+    return np.column_stack(cols)
+
+
+# --- solving --------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Solution:
+    x: np.ndarray
+    u: np.ndarray
+    objective: float
+    stats: dict[str, object]
+    solve_s: float
+
+
+def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u: np.ndarray,
+           x0: np.ndarray, factor: np.ndarray, verbose: bool) -> _Solution:
+    sc = scales(m)
+    xi, ui = _pack_index(grid.n)
+    w0 = np.empty(nlp.n_vars)
+    w0[xi], w0[ui] = x / sc.x, u / sc.u
+    lbx, ubx, lbg, ubg = bounds(m, grid, factor, x0)
+    w0 = np.clip(w0, lbx, ubx)
+    start = time.perf_counter()
+    with _quiet(not verbose):
+        res = nlp.solver(x0=w0, p=par.ravel(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    elapsed = time.perf_counter() - start
+    w = np.asarray(res["x"]).ravel()
+    return _Solution(w[xi] * sc.x, w[ui] * sc.u, float(res["f"]), dict(nlp.solver.stats()), elapsed)
+
+
+@contextlib.contextmanager
+def _quiet(on: bool):
+    """Silence the solver's C-level output (IPOPT's banner) unless verbose."""
+    if not on:
+        yield
+        return
+    sys.stdout.flush()
+    fd = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+        with contextlib.redirect_stdout(io.StringIO()):
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(fd, 1)
+        os.close(fd)
+
+
+def parameters(problem: Problem, grid: Grid) -> np.ndarray:
+    """Per node: G_ref (3) and the trapezoid weight (s): (n+1, 4)."""
+    ref = problem.demand.sample(grid.nodes)
+    wq = np.full(grid.n + 1, grid.h)
+    wq[[0, -1]] = grid.h / 2
+    return np.column_stack([ref, wq])
+
+
+def objective(problem: Problem, grid: Grid, x: np.ndarray, u: np.ndarray) -> float:
+    """The NLP's objective at node states x and controls u (numpy), for comparing plans."""
+    m, s = problem.machine, problem.settings
+    par = parameters(problem, grid)
+    g = np.column_stack(cabin_g(x[:, 0], x[:, 1], x[:, 2], x[:, 4], m.arm_length_m, m.gravity_m_per_s2))
+    track = float(np.sum(par[:, 3] * ((g - par[:, :3]) ** 2 @ np.array(s.weights))))
+    return track + s.regularisation * grid.h * float(np.sum((u / scales(m).u) ** 2))
+
+
+def _settled_error(problem: Problem, plan: Plan, settle_s: float = 2.0) -> float:
+    """Largest |G error| (g) where the demand is constant for settle_s before and after: a good
+    optimum tracks there exactly whenever the level is within the machine's ranges."""
+    g_ref, t = plan.g_ref, plan.t
+    step = np.any(np.abs(np.diff(g_ref, axis=0)) > 1e-12, axis=1)  # changes between i and i+1
+    idx = np.arange(len(t))
+    changed_before = np.concatenate([[False], step])
+    last = np.maximum.accumulate(np.where(changed_before, idx, 0))
+    changes_after = np.concatenate([step, [False]])
+    nxt = np.minimum.accumulate(np.where(changes_after, idx, len(t) - 1)[::-1])[::-1]
+    settled = ((t - t[last]) >= settle_s) & ((t[nxt] - t) >= settle_s)
+    if not settled.any():
+        return 0.0
+    return float(np.abs(plan.g - g_ref)[settled].max())
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    """One solve and what it gives on the output grid."""
+
+    sol: _Solution
+    x: np.ndarray  # node states re-integrated from the controls
+    plan: Plan
+    ver: Verification
+
+    @property
+    def converged(self) -> bool:
+        return bool(self.sol.stats.get("success", False))
+
+    def key(self) -> tuple[bool, bool, float]:
+        """Sort key: a converged solve first, then one that keeps the limits, then the lower objective."""
+        return (not self.converged, not self.ver.ok, self.sol.objective)
+
+
+def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool = False) -> Plan:
+    """Plan the whole profile as one NLP, warm-started from warm_start (default: the analytic
+    plan); checked on the output grid and re-solved with tightened limits until verify passes.
+
+    A poor local minimum shows as an error on settled plateaus of the demand, which a good optimum
+    tracks exactly: then the NLP is solved again from the quasi-static guess and the better kept.
+    """
+    total = time.perf_counter()
+    m, s = problem.machine, problem.settings
+    grid = control_grid(problem)
+    nlp = _build(m, grid.n, grid.h, tuple(s.weights), s.regularisation, s.solver, s.max_iter, s.tol,
+                 s.time_limit_s, verbose)
+    setup = time.perf_counter() - total  # ~0 when the NLP of this structure was built before
+    par = parameters(problem, grid)
+    x0 = initial_state(problem)
+    t_out = problem.demand.grid(problem.rate_hz)
+    g_ref = problem.demand.sample(t_out)
+    base = warm_start if warm_start is not None else plan_analytic(problem)
+    x_guess, u_guess = guess_from_plan(m, grid, base)
+    setup = time.perf_counter() - total
+
+    def attempt(x: np.ndarray, u: np.ndarray, factor: np.ndarray) -> _Attempt:
+        sol = _solve(nlp, m, grid, par, x, u, x0, factor, verbose)
+        xs = rollout(x0, sol.u, grid.h)
+        plan = make_plan(t_out, dense(grid, xs, sol.u, t_out), g_ref, m, "optimal")
+        return _Attempt(sol, xs, plan, verify(plan, m))
+
+    factor = np.ones(N_FACTORS)
+    tried = ["warm start" if warm_start is not None else "analytic"]
+    best = attempt(x_guess, u_guess, factor)
+    iterations, solve_s = _iters(best.sol), best.sol.solve_s
+    if _settled_error(problem, best.plan) > 0.02 or not best.converged:
+        alt = attempt(*guess_from_states(m, grid, quasi_static(m, par[:, :3])), factor)
+        iterations, solve_s = iterations + _iters(alt.sol), solve_s + alt.sol.solve_s
+        tried.append("quasi-static")
+        best = min(best, alt, key=_Attempt.key)
+    rounds = 0
+    while not best.ver.ok and rounds < TIGHTEN_ROUNDS and best.converged:
+        factor = _tighten(factor, best.ver)
+        best = attempt(best.sol.x, best.sol.u, factor)
+        iterations, solve_s, rounds = iterations + _iters(best.sol), solve_s + best.sol.solve_s, rounds + 1
+    kept = _keep_warm_start(problem, grid, x0, u_guess, best, t_out, g_ref)
+    report = _report(best, nlp, iterations, setup, solve_s, rounds, tried, grid, factor, kept)
+    settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": s.solver,
+                "warm_start": tried[0], "planning_s": time.perf_counter() - total}
+    chosen = kept.plan if kept is not None else best.plan
+    return make_plan(t_out, chosen.joints, g_ref, m, "optimal", report, settings)
+
+
+def _keep_warm_start(problem: Problem, grid: Grid, x0: np.ndarray, u_guess: np.ndarray, best: _Attempt,
+                     t_out: np.ndarray, g_ref: np.ndarray) -> _Attempt | None:
+    """The warm start's own controls, re-integrated, when that plan keeps every limit and scores
+    better than the solver's point (a solver never hands back worse than a feasible start)."""
+    xs = rollout(x0, u_guess, grid.h)
+    plan = make_plan(t_out, dense(grid, xs, u_guess, t_out), g_ref, problem.machine, "optimal")
+    ver = verify(plan, problem.machine)
+    score = objective(problem, grid, xs, u_guess)
+    if ver.ok and (not best.ver.ok or score < best.sol.objective):
+        stats = {"success": True, "return_status": "warm start kept"}
+        return _Attempt(_Solution(xs, u_guess, score, stats, 0.0), xs, plan, ver)
+    return None
+
+
+def _iters(sol: _Solution) -> int:
+    return int(sol.stats.get("iter_count", 0) or 0)
+
+
+_FACTOR_OF = {**{f"{a}.onset": i for i, a in enumerate(("gx", "gy", "gz"))},
+              **{f"{a}.range": 3 + i for i, a in enumerate(("gx", "gy", "gz"))},
+              "arm.acceleration": 6, "roll.acceleration": 7, "pitch.acceleration": 8, "arm.speed": 9,
+              "roll.angle": 10, "pitch.angle": 11}
+
+
+def _tighten(factor: np.ndarray, ver: Verification) -> np.ndarray:
+    """Shrink each limit that the output grid found broken by the ratio of limit to peak."""
+    out = factor.copy()
+    for c in ver.violated:
+        i = _FACTOR_OF.get(c.name)
+        if i is not None:
+            bound = c.high if c.peak > 0 else c.low
+            out[i] *= min(0.995, 0.995 * abs(bound) / max(abs(c.peak), 1e-12))
+    return out
+
+
+def _report(best: _Attempt, nlp: _NLP, iterations: int, setup_s: float, solve_s: float, rounds: int,
+            tried: list[str], grid: Grid, factor: np.ndarray, kept: _Attempt | None) -> SolverReport:
+    sol, ver = best.sol, best.ver
+    stats = sol.stats
+    status = str(stats.get("return_status", "unknown"))
+    finite = bool(np.all(np.isfinite(sol.x)) and np.all(np.isfinite(sol.u)) and math.isfinite(sol.objective))
+    gap = float(np.abs(best.x - sol.x).max()) if finite else float("nan")  # dynamics residual, scaled out
+    if kept is not None:
+        success, message = True, "the warm start keeps every limit and scores better than the solver's point"
+    elif not finite:
+        success, message = False, "the solver returned NaN or inf"
+    elif not best.converged:
+        success, message = False, f"the solver did not converge ({status})"
+    elif not ver.ok:
+        broken = ", ".join(c.name for c in ver.violated)
+        success, message = False, f"limits broken on the output grid after {rounds} tightenings: {broken}"
+    else:
+        success, message = True, "converged; every limit holds on the output grid"
+    return SolverReport(
+        success=success, status=status, message=message, iterations=iterations,
+        objective=kept.sol.objective if kept is not None else sol.objective, constraint_violation=gap,
+        setup_s=setup_s, solve_s=solve_s,
+        extra={"nlp_variables": nlp.n_vars, "nlp_constraints": nlp.n_cons, "tighten_rounds": rounds,
+               "guesses_tried": tried, "limit_factors": factor.round(6).tolist(), "intervals": grid.n,
+               "warm_start_kept": kept is not None},
+    )

@@ -1,0 +1,90 @@
+"""The optimal planner: the whole profile as one NLP (casadi), checked on the 200 Hz grid."""
+
+import os
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from htc_plan.demand import Demand, Segment, demand_from_segments
+from htc_plan.machine import default_machine
+from htc_plan.optimal import control_grid, guess_from_plan, objective, plan_optimal, rollout
+from htc_plan.problem import Problem
+from htc_plan.verify import verify
+
+M = default_machine()
+
+
+def problem_of(t, g, **settings_):
+    p = Problem("test", M, Demand(np.asarray(t, float), np.asarray(g, float)))
+    return p.with_settings(**settings_) if settings_ else p
+
+
+def test_plateau_tracked_to_1e_6():
+    """A constant demand well inside every limit (3 g with 1 g of Gx) is reachable exactly."""
+    p = problem_of([0, 8], [[1.0, 0.5, 3.0], [1.0, 0.5, 3.0]])
+    plan = plan_optimal(p)
+    assert plan.solver.success
+    assert np.abs(plan.g - plan.g_ref).max() < 1e-6
+    assert verify(plan, M).ok
+
+
+def test_onset_limited_by_the_machine():
+    """A 1.4 -> 5 g onset at 20 g/s is faster than HTC-07's 14.5 g/s Gz limit (Table 1): the plan
+    follows at the limit, keeps every limit on the 200 Hz grid, and lags the demand."""
+    t = [0, 3, 3 + 3.6 / 20, 8]
+    g = [[0, 0, 1.4], [0, 0, 1.4], [0, 0, 5.0], [0, 0, 5.0]]
+    plan = plan_optimal(problem_of(t, g))
+    v = verify(plan, M)
+    assert plan.solver.success and v.ok
+    assert v.error("gz").max > 0.1  # it cannot follow at 20 g/s
+    assert np.abs(plan.g - plan.g_ref)[plan.t > 6.0].max() < 1e-3  # but settles on the plateau
+
+
+def test_never_worse_than_a_feasible_warm_start():
+    """Warm-started from a plan that keeps every limit (here: the optimum on a 4x coarser control
+    grid), the optimum under the NLP's own objective is no worse than that start."""
+    t = [0, 2, 2.5, 6, 6.8, 10]
+    g = [[0, 0, 1.4], [0, 0, 1.4], [0.5, 0, 3.0], [0.5, 0, 3.0], [0, 0.5, 2.0], [0, 0.5, 2.0]]
+    p = problem_of(t, g)
+    warm = plan_optimal(p.with_settings(control_dt_s=0.2))
+    assert warm.solver.success and verify(warm, M).ok
+    grid = control_grid(p)
+    x, u = guess_from_plan(M, grid, warm)
+    start_score = objective(p, grid, rollout(x[0], u, grid.h), u)
+    plan = plan_optimal(p, warm_start=warm)
+    assert plan.solver.success and verify(plan, M).ok
+    assert plan.solver.objective <= start_score + 1e-12
+
+
+def test_hypogravity_gets_the_closest_feasible_plan():
+    """0 g for 3 s (model.md: |G| >= 1 always): the plan keeps every limit, holds |G| near 1 g."""
+    t = [0, 3, 3.5, 6.5, 7, 10]
+    g = [[0, 0, 1.5], [0, 0, 1.5], [0, 0, 0], [0, 0, 0], [0, 0, 1.5], [0, 0, 1.5]]
+    plan = plan_optimal(problem_of(t, g))
+    assert plan.solver.success and verify(plan, M).ok
+    low = (plan.t > 4.5) & (plan.t < 6.0)
+    assert np.linalg.norm(plan.g[low], axis=1).max() < 1.05
+
+
+def test_failure_is_a_result_with_a_reason():
+    p = problem_of([0, 2, 3, 6], [[0, 0, 1.4], [0, 0, 1.4], [0, 0, 4.0], [0, 0, 4.0]], max_iter=1)
+    plan = plan_optimal(p)
+    assert not plan.solver.success
+    assert "did not converge" in plan.solver.message and plan.solver.status != ""
+
+
+levels = st.tuples(st.floats(-4, 4), st.floats(-3, 3), st.floats(-1.0, 7.0))
+
+
+@settings(max_examples=int(os.environ.get("HTC_PLAN_EXAMPLES", 8)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(levels, levels, st.floats(0.5, 30.0), st.floats(0.5, 3.0))
+def test_limits_hold_at_200_hz_on_random_demands(start, level, onset, hold):
+    """Random demands, feasible or not (fast onsets, |G| < 1, Gz sign changes): a plan marked
+    successful keeps every limit on the output grid."""
+    axes = {a: [Segment(start[i], None, 1.0), Segment(level[i], onset, hold)] for i, a in enumerate(("gx", "gy", "gz"))}
+    p = Problem("random", M, demand_from_segments("random", start, axes))
+    plan = plan_optimal(p)
+    v = verify(plan, M)
+    assert plan.solver.success, plan.solver.message
+    assert v.ok, [c.name for c in v.violated]
