@@ -77,12 +77,16 @@ def test_failure_is_a_result_with_a_reason():
 levels = st.tuples(st.floats(-4, 4), st.floats(-3, 3), st.floats(-1.0, 7.0))
 
 
-@settings(max_examples=int(os.environ.get("HTC_PLAN_EXAMPLES", 8)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+EXAMPLES = int(os.environ.get("HTC_PLAN_EXAMPLES", 8))  # more for a local soak run
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(levels, levels, st.floats(0.5, 30.0), st.floats(0.5, 3.0))
 def test_limits_hold_at_200_hz_on_random_demands(start, level, onset, hold):
     """Random demands, feasible or not (fast onsets, |G| < 1, Gz sign changes): a plan marked
     successful keeps every limit on the output grid."""
-    axes = {a: [Segment(start[i], None, 1.0), Segment(level[i], onset, hold)] for i, a in enumerate(("gx", "gy", "gz"))}
+    axes = {a: [Segment(start[i], None, 1.0), Segment(level[i], onset, hold)]
+            for i, a in enumerate(("gx", "gy", "gz"))}
     p = Problem("random", M, demand_from_segments("random", start, axes))
     plan = plan_optimal(p)
     v = verify(plan, M)
