@@ -35,16 +35,16 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from . import shooting
 from .analytic import pitch_angle, plan_analytic, roll_angle
-from .kinematics import arm_frame_g, cabin_g, cabin_g_rate, steady_arm_speed
+from .kinematics import arm_frame_g, cabin_g, steady_arm_speed
 from .machine import Machine
 from .plan import Plan, SolverReport, make_plan
 from .problem import Problem
+from .shooting import NU, NX, jerk_bound, scales, step_matrices
 from .verify import Verification, verify
 
-NX, NU = 6, 3
 TIGHTEN_ROUNDS = 4
-SYM = ca.MX  # the NLP graph: MX over one mapped SX stage function builds in a fraction of SX's time
 
 
 @dataclass(frozen=True)
@@ -67,42 +67,8 @@ def control_grid(problem: Problem) -> Grid:
 
 
 @dataclass(frozen=True)
-class Scales:
-    """Physical value = scale × decision variable."""
-
-    x: np.ndarray
-    u: np.ndarray
-
-
-def scales(m: Machine) -> Scales:
-    rate = 2.0  # rad/s, roll and pitch rates (no machine limit; typical magnitude)
-    return Scales(
-        x=np.array([m.arm.max_speed or 4.0, max(m.arm.max_acceleration, 1e-3), 1.0, rate, 1.0, rate]),
-        u=np.array([jerk_bound(m), max(m.roll.max_acceleration, 1e-3), max(m.pitch.max_acceleration, 1e-3)]),
-    )
-
-
-def jerk_bound(m: Machine) -> float:
-    """A numerical safeguard on the arm's jerk (rad/s³), ten times the jerk whose tangential load
-    alone would change G at the fastest onset limit; the onset constraints bind long before it."""
-    return 10.0 * max(a.max_onset for a in m.axes) * m.gravity_m_per_s2 / m.arm_length_m
-
-
-def _step_matrices(h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact integration over h of the chains (ψ̇, ψ̈ | jerk), (φ, φ̇ | φ̈), (θ, θ̇ | θ̈)."""
-    a = np.eye(NX)
-    b = np.zeros((NX, NU))
-    for i, (p, r) in enumerate(((0, 1), (2, 3), (4, 5))):
-        a[p, r] = h
-        b[p, i] = h * h / 2
-        b[r, i] = h
-    return a, b
-
-
-@dataclass(frozen=True)
 class _NLP:
     solver: ca.Function
-    g_kinds: np.ndarray  # per constraint: 0 dynamics, 1..3 onset x,y,z, 4..6 range x,y,z
     setup_s: float
     n_vars: int
     n_cons: int
@@ -119,53 +85,24 @@ def _pack_index(n: int) -> tuple[np.ndarray, np.ndarray]:
 @lru_cache(maxsize=16)
 def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float,
            solver: str, max_iter: int, tol: float, time_limit: float | None, verbose: bool) -> _NLP:
+    """The NLP solver for this structure (cached: the reference enters as a parameter)."""
     start = time.perf_counter()
-    d, g = m.arm_length_m, m.gravity_m_per_s2
-    sc = scales(m)
-    a_mat, b_mat = _step_matrices(h)
-    onset = np.array([ax.max_onset for ax in m.axes])
-    w = np.array(weights)
-
-    z = ca.SX.sym("x", NX)
-    v = ca.SX.sym("u", NU)
-    zn = ca.SX.sym("xn", NX)
-    p = ca.SX.sym("p", 4)  # G_ref (3), quadrature weight (s)
-    x, u = z * sc.x, v * sc.u
-    gx = ca.vertcat(*cabin_g(x[0], x[1], x[2], x[4], d, g))
-    rate0 = ca.vertcat(*cabin_g_rate(x[0], x[1], u[0], x[2], x[3], x[4], x[5], d, g))
-    x1 = ca.DM(a_mat) @ x + ca.DM(b_mat) @ u  # the state at the interval's end, from x and u alone
-    rate1 = ca.vertcat(*cabin_g_rate(x1[0], x1[1], u[0], x1[2], x1[3], x1[4], x1[5], d, g))
-    dyn = zn - x1 / sc.x  # gap-closing in the form x_{k+1} − F(x_k, u_k), as fatrop's detection needs
-    err = gx - p[:3]
-    cost = p[3] * ca.dot(ca.DM(w), err * err) + reg * h * ca.dot(v, v)
-    cons = ca.vertcat(dyn, rate0 / onset, rate1 / onset, gx)
-    stage = ca.Function("stage", [z, v, zn, p], [cost, cons])
-    term = ca.Function("term", [z, p], [p[3] * ca.dot(ca.DM(w), err * err), gx])
-
-    xi, ui = _pack_index(n)
-    nv = (n + 1) * NX + n * NU
-    wvar = SYM.sym("w", nv)
-    par = SYM.sym("par", 4, n + 1)
-    xs = ca.reshape(wvar[xi.ravel().tolist()], NX, n + 1)
-    us = ca.reshape(wvar[ui.ravel().tolist()], NU, n)
-    costs, conss = stage.map(n)(xs[:, :n], us, xs[:, 1:], par[:, :n])
-    cost_n, g_n = term(xs[:, n], par[:, n])
-    f = ca.sum2(costs) + cost_n
-    gvec = ca.vertcat(ca.reshape(conss, -1, 1), g_n)
-
-    kinds = np.concatenate([np.tile(np.array([0] * NX + [1, 2, 3, 1, 2, 3, 4, 5, 6]), n), [4, 5, 6]])
-
+    pieces = shooting.build(m, n, h, weights, reg, solver)
     opts: dict[str, object] = {"print_time": False, "error_on_fail": False}
+    limit = {"max_wall_time": time_limit} if time_limit else {}
     if solver == "ipopt":
-        opts["ipopt"] = {"max_iter": max_iter, "tol": tol, "print_level": 5 if verbose else 0,
-                         "sb": "yes", "mu_strategy": "adaptive", "constr_viol_tol": 1e-9,
-                         **({"max_wall_time": time_limit} if time_limit else {})}
-    else:
-        opts["structure_detection"] = "auto"
-        opts["equality"] = (kinds == 0).tolist()
-        opts["fatrop"] = {"max_iter": max_iter, "tol": tol, "print_level": 5 if verbose else 0}
-    nlp = ca.nlpsol("htc", solver, {"x": wvar, "p": ca.reshape(par, -1, 1), "f": f, "g": gvec}, opts)
-    return _NLP(nlp, kinds, time.perf_counter() - start, nv, int(gvec.shape[0]))
+        opts["ipopt"] = {"max_iter": max_iter, "tol": tol, "print_level": 5 if verbose else 0, "sb": "yes",
+                         "mu_strategy": "adaptive", "constr_viol_tol": 1e-9, **limit}
+        opts.update(pieces.functions)
+    else:  # fatrop takes the derivative functions through casadi's function cache
+        names = {"jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f", "hess_lag": "nlp_hess_l"}
+        opts["cache"] = {names[k]: fn for k, fn in pieces.functions.items()}
+        opts.update(structure_detection="manual", N=n, nx=[NX] * (n + 1), nu=[NU] * n + [0],
+                    ng=[shooting.NG - NX] * n + [shooting.NG_END])
+        opts["fatrop"] = {"max_iter": max_iter, "tol": tol, "print_level": 10 if verbose else 0,
+                          **({"max_wall_time": time_limit} if time_limit else {})}
+    nlp = ca.nlpsol("htc", solver, {"x": pieces.w, "p": pieces.par, "f": pieces.f, "g": pieces.g}, opts)
+    return _NLP(nlp, time.perf_counter() - start, int(pieces.w.shape[0]), int(pieces.g.shape[0]))
 
 
 # Limit factors: onset x, y, z; range x, y, z; arm, roll, pitch acceleration; arm speed;
@@ -247,7 +184,7 @@ def guess_from_plan(m: Machine, grid: Grid, plan: Plan) -> tuple[np.ndarray, np.
 
 def rollout(x0: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
     """Node states from x0 under piecewise-constant controls, integrated exactly."""
-    a, b = _step_matrices(h)
+    a, b = step_matrices(h)
     x = np.empty((len(u) + 1, NX))
     x[0] = x0
     for k in range(len(u)):
