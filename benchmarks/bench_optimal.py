@@ -22,6 +22,7 @@ import numpy as np
 from htc_plan.analytic import plan_analytic
 from htc_plan.demand import Demand
 from htc_plan.kinematics import arm_frame_g
+from htc_plan.limited import plan_limited
 from htc_plan.optimal import _build, plan_optimal, quasi_static
 from htc_plan.plan import JOINT_COLUMNS, Plan, make_plan
 from htc_plan.problem import Problem, load_problem
@@ -112,7 +113,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     for path in (PROFILES[0], HERE / "profiles" / "reclined-gx.toml"):
         p = load_problem(path)
-        for name, start in (("analytic", None), ("quasi-static", quasi_static_start(p)),
+        for name, start in (("analytic", None), ("limited", plan_limited(p)),
+                            ("quasi-static", quasi_static_start(p)),
                             ("printed 6.25 branch", printed_branch_start(p))):
             plan, _ = timed(p, 1, start)
             v = verify(plan, p.machine)

@@ -43,7 +43,7 @@ def main() -> None:
             times, plan = [], None
             for _ in range(args.repeats):
                 start = time.perf_counter()
-                plan = planners()[method](problem.with_settings(method=method))
+                plan = planners()[method](problem.with_settings(method=method), False)
                 times.append(time.perf_counter() - start)
             v = verify(plan, problem.machine)
             bad = ", ".join(c.name for c in v.violated) or "none"

@@ -100,7 +100,7 @@ def test_compare_writes_every_plan_and_the_table(tmp_path):
     demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n2,0,0,1.4\n2.5,0,0,4\n6,0,0,4\n")
     res = run("compare", str(demand), "--out", str(tmp_path / "cmp"))
     assert res.returncode == 0, res.stdout + res.stderr
-    for method in ("analytic", "optimal"):
+    for method in ("analytic", "limited", "optimal"):
         assert method in res.stdout
         assert (tmp_path / "cmp" / method / "plan.csv").exists()
     table = json.loads((tmp_path / "cmp" / "compare.json").read_text())

@@ -21,7 +21,7 @@ from . import __version__
 from .diagnose import diagnose
 from .errors import ProblemError
 from .plan import Plan
-from .problem import SOLVERS, Problem, load_problem
+from .problem import SOLVERS, WARM_STARTS, Problem, load_problem
 from .report import (
     compare_row,
     compare_table,
@@ -39,16 +39,19 @@ EXIT_OK, EXIT_LIMIT, EXIT_INPUT = 0, 1, 2
 def planners() -> dict[str, Callable[[Problem, bool], Plan]]:
     """Planner functions by method name: (problem, verbose) -> Plan."""
     from .analytic import plan_analytic
+    from .limited import plan_limited
     from .optimal import plan_optimal
 
     return {
         "analytic": lambda problem, verbose: plan_analytic(problem),
+        "limited": lambda problem, verbose: plan_limited(problem),
         "optimal": lambda problem, verbose: plan_optimal(problem, verbose=verbose),
     }
 
 
 def _add_planner_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", choices=SOLVERS, help="NLP solver for the optimal planner")
+    p.add_argument("--warm-start", choices=WARM_STARTS, help="first guess of the optimal planner")
     p.add_argument("--control-dt", type=float, metavar="S", help="control grid of the optimal planner (s)")
     p.add_argument("--max-iter", type=int, metavar="N", help="iteration limit of the optimal planner")
     p.add_argument("--verbose", action="store_true", help="show the solver's iterations")
@@ -107,6 +110,8 @@ def _load(args: argparse.Namespace) -> Problem:
         changes["method"] = args.method
     if args.solver:
         changes["solver"] = args.solver
+    if args.warm_start:
+        changes["warm_start"] = args.warm_start
     if args.control_dt is not None:
         if not (math.isfinite(args.control_dt) and problem.dt <= args.control_dt <= 10.0):
             raise ProblemError("command line", "--control-dt", args.control_dt,

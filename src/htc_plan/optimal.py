@@ -38,6 +38,7 @@ import numpy as np
 from . import shooting
 from .analytic import pitch_angle, plan_analytic, roll_angle
 from .kinematics import arm_frame_g, cabin_g, steady_arm_speed
+from .limited import plan_limited
 from .machine import Machine
 from .plan import Plan, SolverReport, make_plan
 from .problem import Problem
@@ -324,8 +325,7 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
     x0 = initial_state(problem)
     t_out = problem.demand.grid(problem.rate_hz)
     g_ref = problem.demand.sample(t_out)
-    base = warm_start if warm_start is not None else plan_analytic(problem)
-    x_guess, u_guess = guess_from_plan(m, grid, base)
+    first, (x_guess, u_guess) = _first_guess(problem, grid, warm_start)
     setup = time.perf_counter() - total
 
     def attempt(x: np.ndarray, u: np.ndarray, factor: np.ndarray) -> _Attempt:
@@ -335,13 +335,14 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
         return _Attempt(sol, xs, plan, verify(plan, m))
 
     factor = np.ones(N_FACTORS)
-    tried = ["warm start" if warm_start is not None else "analytic"]
+    tried = [first]
     best = attempt(x_guess, u_guess, factor)
     iterations, solve_s = _iters(best.sol), best.sol.solve_s
     if _settled_error(problem, best.plan) > 0.02 or not best.converged:
-        alt = attempt(*guess_from_states(m, grid, quasi_static(m, par[:, :3])), factor)
+        second = "analytic" if first == "quasi-static" else "quasi-static"
+        alt = attempt(*_guess(problem, grid, second), factor)
         iterations, solve_s = iterations + _iters(alt.sol), solve_s + alt.sol.solve_s
-        tried.append("quasi-static")
+        tried.append(second)
         best = min(best, alt, key=_Attempt.key)
     rounds = 0
     while not best.ver.ok and rounds < TIGHTEN_ROUNDS and best.converged:
@@ -354,6 +355,24 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
     chosen = kept.plan if kept is not None else best.plan
     return make_plan(t_out, chosen.joints, g_ref, m, "optimal", report, settings)
+
+
+def _guess(problem: Problem, grid: Grid, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Node states and controls of a named warm start: analytic, limited or quasi-static."""
+    m = problem.machine
+    if name == "quasi-static":
+        return guess_from_states(m, grid, quasi_static(m, problem.demand.sample(grid.nodes)))
+    if name == "limited":
+        return guess_from_plan(m, grid, plan_limited(problem))
+    return guess_from_plan(m, grid, plan_analytic(problem))
+
+
+def _first_guess(problem: Problem, grid: Grid, warm_start: Plan | None
+                 ) -> tuple[str, tuple[np.ndarray, np.ndarray]]:
+    if warm_start is not None:
+        return "given plan", guess_from_plan(problem.machine, grid, warm_start)
+    name = problem.settings.warm_start
+    return name, _guess(problem, grid, name)
 
 
 def _keep_warm_start(problem: Problem, grid: Grid, x0: np.ndarray, u_guess: np.ndarray, best: _Attempt,

@@ -10,9 +10,10 @@ from .errors import ProblemError
 from .machine import AXES, Machine, default_machine, find_machine
 from .tomlread import Table, read_toml
 
-METHODS = ("analytic", "optimal")
+METHODS = ("analytic", "limited", "optimal")
 ARM_OFFSET_METHODS = ("reversal", "elliptic")
 SOLVERS = ("ipopt", "fatrop")
+WARM_STARTS = ("analytic", "limited", "quasi-static")
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,7 @@ class PlannerSettings:
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     regularisation: float = 1e-6
     solver: str = "ipopt"
+    warm_start: str = "analytic"
     max_iter: int = 500
     tol: float = 1e-10
     time_limit_s: float | None = None
@@ -88,7 +90,7 @@ def _read_demand(table: Table, path: Path) -> Demand:
 
 def _read_settings(table: Table, rate_hz: float) -> PlannerSettings:
     table.check_keys(["method", "arm_offset", "control_dt_s", "weights", "regularisation",
-                      "solver", "max_iter", "tol", "time_limit_s"])
+                      "solver", "warm_start", "max_iter", "tol", "time_limit_s"])
     d = PlannerSettings()
     control_dt = table.number("control_dt_s", d.control_dt_s, positive=True, low=1.0 / rate_hz, high=10.0)
     weights = table.numbers("weights", 3, d.weights, nonnegative=True)
@@ -102,6 +104,7 @@ def _read_settings(table: Table, rate_hz: float) -> PlannerSettings:
         weights=weights,  # type: ignore[arg-type]
         regularisation=table.number("regularisation", d.regularisation, nonnegative=True, high=1.0),
         solver=table.string("solver", d.solver, SOLVERS),
+        warm_start=table.string("warm_start", d.warm_start, WARM_STARTS),
         max_iter=table.integer("max_iter", d.max_iter, low=1, high=100_000),
         tol=table.number("tol", d.tol, positive=True, high=1.0),
         time_limit_s=limit,
