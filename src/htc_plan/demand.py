@@ -44,6 +44,15 @@ class Demand:
         return np.column_stack([np.interp(t, self.t, self.g[:, i]) for i in range(3)])
 
 
+def seat_to_cabin(demand: Demand, seat_back_deg: float) -> Demand:
+    """A demand written as the seat sees it (G along the body) in the cabin frame. The seat back
+    is reclined by seat_back_deg about the cabin's y axis: a reclined pilot at rest feels +Gx."""
+    b = np.radians(seat_back_deg)
+    gx, gy, gz = demand.g.T
+    cabin = np.column_stack([gx * np.cos(b) - gz * np.sin(b), gy, gx * np.sin(b) + gz * np.cos(b)])
+    return Demand(demand.t, cabin, demand.source)
+
+
 @dataclass(frozen=True)
 class Segment:
     """One step of an axis: ramp to level_g at onset_g_per_s (g/s), then hold for hold_s (s)."""

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .analytic import arm_k, arm_reversal
+from .kinematics import steady_arm_speed
 from .machine import Machine
 from .problem import Problem
 from .verify import onset_rates, windows
@@ -63,4 +65,67 @@ def diagnose(problem: Problem) -> tuple[Finding, ...]:
             if bad.any():
                 out.append(Finding("onset", axis.name, windows(tr, bad), float(r.max()), axis.max_onset,
                                    "g/s", f"{axis.name} onset rate at most {axis.max_onset:g} g/s"))
+        out.extend(arm_onsets(problem, t, g))
+        out.extend(reversals(m, t, g))
     return tuple(out)
+
+
+def sustained_onset(m: Machine, g_mag: np.ndarray) -> np.ndarray:
+    """The |G| onset rate (g/s) the arm can sustain at level g_mag from the steady state:
+    d|G|/dt = (Gx0/|G|)·2·d·ψ̇·ψ̈/g with ψ̈ at its limit, Gx0 = sqrt(|G|² − 1) (eq 5.1).
+    It is 0 at 1 g: near 1 g the radial term cannot grow fast."""
+    d, gr = m.arm_length_m, m.gravity_m_per_s2
+    mag = np.maximum(np.asarray(g_mag, dtype=float), 1.0)
+    psi_d = steady_arm_speed(mag, d, gr)
+    return np.sqrt(mag**2 - 1.0) / mag * 2.0 * d * psi_d * m.arm.max_acceleration / gr
+
+
+def arm_onsets(problem: Problem, t: np.ndarray, g: np.ndarray) -> list[Finding]:
+    """Onsets the arm cannot deliver from its current speed: where the arm motion that tracks |G|
+    exactly (6.2, marched as in the analytic planner) needs more than its acceleration limit."""
+    m = problem.machine
+    _, psi_dd = arm_reversal(arm_k(g, m.arm_length_m, m.gravity_m_per_s2), problem.dt)
+    limit = m.arm.max_acceleration
+    bad = np.abs(psi_dd) > limit * (1 + 1e-9)
+    out = []
+    mag = np.linalg.norm(g, axis=1)
+    for a, b in windows(t, bad):
+        sel = (t >= a) & (t <= b)
+        i0 = int(np.flatnonzero(sel)[0])
+        level = float(mag[max(i0 - 1, 0)])
+        rate = float(sustained_onset(m, np.array([level]))[0])
+        advice = (f"from {level:.2f} g the arm can sustain at most {rate:.2f} g/s of |G| onset; lower the "
+                  f"onset rate there, or start from a higher baseline (e.g. 1.4 g)")
+        out.append(Finding("arm-onset", "|g|", ((a, b),), float(np.abs(psi_dd[sel]).max()), limit,
+                           "rad/s²", advice))
+    return out
+
+
+def reversals(m: Machine, t: np.ndarray, g: np.ndarray, level_g: float = 0.5) -> list[Finding]:
+    """Gz sign changes: the cabin must swing the load through Gx or Gy, turning by the angle
+    between the demanded directions before and after, which takes at least 2·sqrt(angle/α) with
+    α the faster gimbal's acceleration limit (rest to rest, bang-bang)."""
+    alpha = max(m.roll.max_acceleration, m.pitch.max_acceleration)
+    out: list[Finding] = []
+    if alpha <= 0:
+        return out
+    gz = g[:, 2]
+    idx = np.flatnonzero(np.abs(gz) >= level_g)
+    if idx.size == 0:
+        return out
+    runs = np.split(idx, np.flatnonzero(np.diff(np.sign(gz[idx])) != 0) + 1)  # runs of one sign
+    for run_a, run_b in zip(runs[:-1], runs[1:], strict=True):
+        # from where the load leaves one plateau (90 % of its peak) to where it reaches the next
+        i = run_a[np.flatnonzero(np.abs(gz[run_a]) >= 0.9 * np.abs(gz[run_a]).max())[-1]]
+        j = run_b[np.flatnonzero(np.abs(gz[run_b]) >= 0.9 * np.abs(gz[run_b]).max())[0]]
+        u, v = g[i] / np.linalg.norm(g[i]), g[j] / np.linalg.norm(g[j])
+        angle = float(np.arccos(np.clip(u @ v, -1.0, 1.0)))
+        need = 2.0 * np.sqrt(angle / alpha)
+        took = float(t[j] - t[i])
+        if took < need:
+            sign = "+ to -" if gz[i] > 0 else "- to +"
+            out.append(Finding("gz-reversal", "gz", ((float(t[i]), float(t[j])),), took, need, "s",
+                               f"Gz from {sign} needs the cabin to turn by {np.degrees(angle):.0f} deg: at "
+                               f"least {need:.2f} s under the {alpha:g} rad/s² gimbal limit; the demand "
+                               f"takes {took:.2f} s, so spread the change over at least {need:.2f} s"))
+    return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .demand import Demand, demand_from_segments, read_demand_csv, read_segments
+from .demand import Demand, demand_from_segments, read_demand_csv, read_segments, seat_to_cabin
 from .errors import ProblemError
 from .machine import AXES, Machine, default_machine, find_machine
 from .tomlread import Table, read_toml
@@ -76,16 +76,19 @@ def load_problem(path: str | Path) -> Problem:
 
 
 def _read_demand(table: Table, path: Path) -> Demand:
+    seat = table.number("seat_back_deg", 0.0, low=-90.0, high=90.0)
     if table.has("csv"):
-        table.check_keys(["csv"])
+        table.check_keys(["csv", "seat_back_deg"])
         csv_path = Path(table.string("csv"))
-        return read_demand_csv(csv_path if csv_path.is_absolute() else path.parent / csv_path)
-    table.check_keys(["start_g", *AXES])
-    start = table.numbers("start_g", 3, (0.0, 0.0, 1.0))
-    axes = {a: read_segments(table, a) for a in AXES}
-    if not any(axes.values()):
-        raise table.fail("gz", "", "give segments for at least one axis ([[demand.gx]], gy or gz), or csv")
-    return demand_from_segments(table.file, start, axes)
+        demand = read_demand_csv(csv_path if csv_path.is_absolute() else path.parent / csv_path)
+    else:
+        table.check_keys(["start_g", "seat_back_deg", *AXES])
+        start = table.numbers("start_g", 3, (0.0, 0.0, 1.0))
+        axes = {a: read_segments(table, a) for a in AXES}
+        if not any(axes.values()):
+            raise table.fail("gz", "", "give segments for at least one axis ([[demand.gx]], gy, gz) or csv")
+        demand = demand_from_segments(table.file, start, axes)
+    return seat_to_cabin(demand, seat) if seat else demand
 
 
 def _read_settings(table: Table, rate_hz: float) -> PlannerSettings:
