@@ -79,4 +79,4 @@ def test_beyond_ruckig_duration_cap_and_targets_outside_the_range():
     tiny = replace(M, pitch=replace(M.pitch, max_acceleration=1e-9, min_angle=-0.05, max_angle=0.05))
     plan = plan_limited(Problem("tiny", tiny, step_demand()))
     assert keeps_joint_limits(plan, tiny) == []
-    assert plan.solver.success and plan.solver.extra["fallback_steps"] > 0
+    assert plan.solver.status == "done" and plan.solver.extra["fallback_steps"] > 0

@@ -25,13 +25,16 @@ Step 5: rates and accelerations of roll and pitch by the backward differences 6.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 from scipy.special import ellipkinc
 
 from .kinematics import arm_frame_g
+from .machine import Machine
 from .plan import Plan, SolverReport, make_plan
 from .problem import Problem
+from .verify import verify
 
 K_M1 = float(ellipkinc(np.pi / 2, -1.0))  # quarter period of sn(u, m = -1), 1.31103
 
@@ -166,7 +169,16 @@ def plan_analytic(problem: Problem) -> Plan:
     phi_d, phi_dd = backward_rates(phi, dt)
     theta_d, theta_dd = backward_rates(theta, dt)
     joints = np.column_stack([psi, psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd])
-    elapsed = time.perf_counter() - start
-    report = SolverReport(True, "done", f"marched {len(t)} samples, arm offsets by '{method}'",
-                          iterations=len(t), solve_s=elapsed)
-    return make_plan(t, joints, g_ref, m, "analytic", report, {"arm_offset": method})
+    plan = make_plan(t, joints, g_ref, m, "analytic", None, {"arm_offset": method})
+    return with_report(plan, m, f"marched {len(t)} samples, arm offsets by '{method}'", len(t),
+                       time.perf_counter() - start)
+
+
+def with_report(plan: Plan, machine: Machine, message: str, steps: int, seconds: float,
+                extra: dict[str, object] | None = None) -> Plan:
+    """A marching planner's plan with its report: successful only if it keeps every limit."""
+    broken = [c.name for c in verify(plan, machine).violated]
+    text = message + (f"; breaks {', '.join(broken)}" if broken else "; keeps every limit")
+    report = SolverReport(not broken, "done", text, iterations=steps, solve_s=seconds,
+                          extra=dict(extra or {}))
+    return replace(plan, solver=report)

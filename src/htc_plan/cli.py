@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -54,6 +55,7 @@ def _add_planner_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--warm-start", choices=WARM_STARTS, help="first guess of the optimal planner")
     p.add_argument("--control-dt", type=float, metavar="S", help="control grid of the optimal planner (s)")
     p.add_argument("--max-iter", type=int, metavar="N", help="iteration limit of the optimal planner")
+    p.add_argument("--time-limit", type=float, metavar="S", help="wall-time limit of the optimal planner (s)")
     p.add_argument("--verbose", action="store_true", help="show the solver's iterations")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
@@ -78,8 +80,16 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _terminate(signum, frame) -> None:  # noqa: ANN001
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    try:
+        signal.signal(signal.SIGTERM, _terminate)  # a kill ends like Ctrl-C: nothing half-written
+    except ValueError:
+        pass
     try:
         if args.verb == "check":
             return cmd_check(args)
@@ -117,6 +127,11 @@ def _load(args: argparse.Namespace) -> Problem:
             raise ProblemError("command line", "--control-dt", args.control_dt,
                                f"must be from the output step {problem.dt:g} s to 10 s")
         changes["control_dt_s"] = args.control_dt
+    if args.time_limit is not None:
+        if not (math.isfinite(args.time_limit) and args.time_limit > 0):
+            raise ProblemError("command line", "--time-limit", args.time_limit,
+                               "must be a positive number of seconds")
+        changes["time_limit_s"] = args.time_limit
     if args.max_iter is not None:
         if args.max_iter < 1:
             raise ProblemError("command line", "--max-iter", args.max_iter, "must be at least 1")
@@ -191,10 +206,13 @@ def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN
         print(findings_text(findings))
     print(limit_table(v))
     print(tracking_table(v))
-    for d in deviations(plan, v):
+    devs = deviations(plan, v)
+    for d in sorted(devs, key=lambda d: -max(d.max_error.values()))[:5]:
         errs = ", ".join(f"{k} {e:.3f}" for k, e in d.max_error.items())
         print(f"departs {d.start_s:.2f}-{d.end_s:.2f} s (max error g: {errs}); limits there: "
               f"{', '.join(d.limits) or 'none'}")
+    if len(devs) > 5:
+        print(f"(+{len(devs) - 5} more departures above 0.05 g; all in summary.json)")
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"
     print(f"violated: {bad}\nbinding: {binding}")

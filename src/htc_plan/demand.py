@@ -145,7 +145,7 @@ def read_demand_csv(path: Path) -> Demand:
     bad = np.flatnonzero(steps <= 0.0)
     if bad.size:
         i = int(bad[0]) + 1
-        raise ProblemError(file, f"line {data[i][0]}, t", arr[i, 0],
+        raise ProblemError(file, f"line {data[i][0]}, t", f"{arr[i, 0]:g}",
                            f"time must increase (previous row has t = {arr[i - 1, 0]:g})")
     if arr[-1, 0] - arr[0, 0] > MAX_DURATION_S:
         span = f"{arr[-1, 0] - arr[0, 0]:g} s"

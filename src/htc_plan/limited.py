@@ -33,9 +33,9 @@ from ruckig import (
     Synchronization,
 )
 
-from .analytic import plan_analytic
+from .analytic import plan_analytic, with_report
 from .machine import Machine
-from .plan import Plan, SolverReport, make_plan
+from .plan import Plan, make_plan
 from .problem import Problem
 
 _OK = (Result.Working, Result.Finished)
@@ -117,17 +117,15 @@ def plan_limited(problem: Problem) -> Plan:
                 cur = [_fallback(c, gl, lim, dt) for c, gl, lim in zip(cur, aim, amax, strict=True)]
             rows.append(cur)
         joints[:, free] = np.asarray(rows)
-    elapsed = time.perf_counter() - start
     message = f"followed the analytic targets at {problem.rate_hz:g} Hz"
     if fallbacks:
         message += f"; {fallbacks} steps fell back to a bang step toward the target"
-    report = SolverReport(True, "done", message, iterations=n - 1, solve_s=elapsed,
-                          extra={"fallback_steps": fallbacks,
-                                 "locked_joints": [j for j in range(3) if j not in free]})
     flat = joints.reshape(n, 9)
     if 0 not in free:  # a locked arm keeps its starting speed
         flat[:, 0] = flat[0, 1] * (t - t[0])
-    return make_plan(t, flat, g_ref, m, "limited", report, {"arm_offset": problem.settings.arm_offset})
+    plan = make_plan(t, flat, g_ref, m, "limited", None, {"arm_offset": problem.settings.arm_offset})
+    extra = {"fallback_steps": fallbacks, "locked_joints": [j for j in range(3) if j not in free]}
+    return with_report(plan, m, message, n - 1, time.perf_counter() - start, extra)
 
 
 def _range(m: Machine, joint: int) -> tuple[float, float]:

@@ -27,6 +27,7 @@ import contextlib
 import io
 import math
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -231,30 +232,57 @@ def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u:
     lbx, ubx, lbg, ubg = bounds(m, grid, factor, x0)
     w0 = np.clip(w0, lbx, ubx)
     start = time.perf_counter()
-    with _quiet(not verbose):
+    with _quiet(not verbose), _interruptible() as interrupted:
         res = nlp.solver(x0=w0, p=par.ravel(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    if interrupted:  # casadi turns Ctrl-C into a failed solve; make it an interrupt again
+        raise KeyboardInterrupt
     elapsed = time.perf_counter() - start
     w = np.asarray(res["x"]).ravel()
     return _Solution(w[xi] * sc.x, w[ui] * sc.u, float(res["f"]), dict(nlp.solver.stats()), elapsed)
 
 
 @contextlib.contextmanager
+def _interruptible():
+    """Record a SIGINT that arrives during a solve (casadi swallows it into a solver failure)."""
+    flag: list[bool] = []
+
+    def handler(signum, frame):  # noqa: ANN001
+        flag.append(True)
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield flag
+        return
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
 def _quiet(on: bool):
-    """Silence the solver's C-level output (IPOPT's banner) unless verbose."""
+    """Silence the solver's C-level output (IPOPT's banner, casadi's warnings) unless verbose:
+    what matters of it reaches the user through the SolverReport."""
     if not on:
         yield
         return
     sys.stdout.flush()
-    fd = os.dup(1)
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
     try:
         with open(os.devnull, "w") as null:
             os.dup2(null.fileno(), 1)
-        with contextlib.redirect_stdout(io.StringIO()):
+            os.dup2(null.fileno(), 2)
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             yield
     finally:
         sys.stdout.flush()
-        os.dup2(fd, 1)
-        os.close(fd)
+        sys.stderr.flush()
+        for fd, target in zip(saved, (1, 2), strict=True):
+            os.dup2(fd, target)
+            os.close(fd)
 
 
 def parameters(problem: Problem, grid: Grid) -> np.ndarray:
@@ -338,19 +366,20 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
     tried = [first]
     best = attempt(x_guess, u_guess, factor)
     iterations, solve_s = _iters(best.sol), best.sol.solve_s
-    if _settled_error(problem, best.plan) > 0.02 or not best.converged:
+    deadline = total + s.time_limit_s if s.time_limit_s else math.inf
+    if (_settled_error(problem, best.plan) > 0.02 or not best.converged) and time.perf_counter() < deadline:
         second = "analytic" if first == "quasi-static" else "quasi-static"
         alt = attempt(*_guess(problem, grid, second), factor)
         iterations, solve_s = iterations + _iters(alt.sol), solve_s + alt.sol.solve_s
         tried.append(second)
         best = min(best, alt, key=_Attempt.key)
     rounds = 0
-    while not best.ver.ok and rounds < TIGHTEN_ROUNDS and best.converged:
+    while not best.ver.ok and rounds < TIGHTEN_ROUNDS and best.converged and time.perf_counter() < deadline:
         factor = _tighten(factor, best.ver)
         best = attempt(best.sol.x, best.sol.u, factor)
         iterations, solve_s, rounds = iterations + _iters(best.sol), solve_s + best.sol.solve_s, rounds + 1
     kept = _keep_warm_start(problem, grid, x0, u_guess, best, t_out, g_ref)
-    report = _report(best, nlp, iterations, setup, solve_s, rounds, tried, grid, factor, kept)
+    report = _report(best, nlp, iterations, setup, solve_s, rounds, tried, grid, factor, kept, s.time_limit_s)
     settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": s.solver,
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
     chosen = kept.plan if kept is not None else best.plan
@@ -410,8 +439,23 @@ def _tighten(factor: np.ndarray, ver: Verification) -> np.ndarray:
     return out
 
 
+_FAILURES = {
+    "Maximum_Iterations_Exceeded": "the solver did not converge within its iteration limit",
+    "Invalid_Number_Detected": "the solver did not converge: a NaN or inf came up in the problem's functions",
+    "Infeasible_Problem_Detected": "the solver did not converge: it found no point that keeps every limit",
+    "Restoration_Failed": "the solver did not converge: its feasibility restoration failed",
+}
+
+
+def _failure(status: str, limit_s: float | None) -> str:
+    if status == "Maximum_WallTime_Exceeded" or status == "time limit":
+        return f"the solver did not converge within the time limit of {limit_s:g} s"
+    return _FAILURES.get(status, f"the solver did not converge ({status})") + f" [{status}]"
+
+
 def _report(best: _Attempt, nlp: _NLP, iterations: int, setup_s: float, solve_s: float, rounds: int,
-            tried: list[str], grid: Grid, factor: np.ndarray, kept: _Attempt | None) -> SolverReport:
+            tried: list[str], grid: Grid, factor: np.ndarray, kept: _Attempt | None,
+            limit_s: float | None) -> SolverReport:
     sol, ver = best.sol, best.ver
     stats = sol.stats
     status = str(stats.get("return_status", "unknown"))
@@ -422,7 +466,7 @@ def _report(best: _Attempt, nlp: _NLP, iterations: int, setup_s: float, solve_s:
     elif not finite:
         success, message = False, "the solver returned NaN or inf"
     elif not best.converged:
-        success, message = False, f"the solver did not converge ({status})"
+        success, message = False, _failure(status, limit_s)
     elif not ver.ok:
         broken = ", ".join(c.name for c in ver.violated)
         success, message = False, f"limits broken on the output grid after {rounds} tightenings: {broken}"

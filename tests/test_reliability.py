@@ -1,0 +1,118 @@
+"""Solver faults, interrupted runs, outputs that never lose data, and properties of every planner."""
+
+import hashlib
+import json
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from htc_plan.analytic import plan_analytic
+from htc_plan.demand import Demand, Segment, demand_from_segments
+from htc_plan.limited import plan_limited
+from htc_plan.machine import default_machine
+from htc_plan.optimal import plan_optimal
+from htc_plan.plan import read_plan_csv
+from htc_plan.problem import Problem
+from htc_plan.verify import verify
+
+ROOT = Path(__file__).resolve().parents[1]
+M = default_machine()
+STEP = Demand(np.array([0.0, 2.0, 3.0, 6.0]), np.array([[0, 0, 1.4], [0, 0, 1.4], [0, 0, 4.0], [0, 0, 4.0]]))
+
+
+@pytest.mark.parametrize("case, status", [
+    ("nan", "Invalid_Number_Detected"),
+    ("infeasible", "Infeasible_Problem_Detected"),
+    ("time", "Maximum_WallTime_Exceeded"),
+    ("iterations", "Maximum_Iterations_Exceeded"),
+])
+def test_solver_faults_are_results_with_reasons(case, status):
+    """A NaN in the problem's functions, a problem with no feasible point (a Gz range that excludes
+    the 1.4 g start), a time limit and an iteration limit: each a result with a reason."""
+    p = Problem("fault", M, STEP)
+    if case == "nan":
+        p = p.with_settings(weights=(float("nan"), 1.0, 1.0))
+    elif case == "infeasible":
+        p = replace(p, machine=replace(M, gz=replace(M.gz, min_g=2.0)))
+    elif case == "time":
+        p = p.with_settings(time_limit_s=0.01)
+    else:
+        p = p.with_settings(max_iter=2)
+    plan = plan_optimal(p)
+    assert not plan.solver.success
+    assert plan.solver.status == status and "did not converge" in plan.solver.message
+
+
+def test_time_limit_on_the_command_line(tmp_path):
+    problem = str(ROOT / "problems" / "paper-verification.toml")
+    res = subprocess.run([sys.executable, "-m", "htc_plan.cli", "plan", problem, "--time-limit", "0.05",
+                          "--out", str(tmp_path)], capture_output=True, text=True)
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    info = json.loads((tmp_path / "summary.json").read_text())
+    assert info["success"] is False and "time limit of 0.05 s" in info["solver"]["message"]
+
+
+def digest(folder):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
+
+
+def test_interrupted_run_leaves_the_earlier_output(tmp_path):
+    """Ctrl-C in the middle of a solve: exit 130, the earlier plan untouched, no temporary files."""
+    cli = [sys.executable, "-m", "htc_plan.cli", "plan"]
+    first = [*cli, str(ROOT / "problems" / "paper-verification.toml"), "--method", "analytic", "--force"]
+    assert subprocess.run([*first, "--out", str(tmp_path)], capture_output=True).returncode in (0, 1)
+    before = digest(tmp_path)
+    long_run = [*cli, str(ROOT / "benchmarks" / "profiles" / "ten-minute-sequence.toml"), "--out", str(tmp_path)]
+    proc = subprocess.Popen(long_run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # into the solve (setup takes about 2 s; an earlier interrupt ends the same way)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err
+    assert digest(tmp_path) == before
+
+
+def test_failed_plan_does_not_replace_a_good_one(tmp_path):
+    demand = tmp_path / "step.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n2,0,0,1.4\n3,0,0,4\n6,0,0,4\n")
+    cli = [sys.executable, "-m", "htc_plan.cli", "plan", str(demand), "--out", str(tmp_path / "o")]
+    assert subprocess.run(cli, capture_output=True).returncode == 0
+    good = digest(tmp_path / "o")
+    bad = subprocess.run([*cli, "--method", "optimal", "--max-iter", "1"], capture_output=True, text=True)
+    assert bad.returncode == 1 and "kept the earlier successful plan" in bad.stderr
+    assert {k: v for k, v in digest(tmp_path / "o").items() if k in good} == good
+    assert (tmp_path / "o" / "summary.failed.json").exists()
+    forced = subprocess.run([*cli, "--max-iter", "1", "--force"], capture_output=True)
+    assert forced.returncode == 1 and digest(tmp_path / "o")["summary.json"] != good["summary.json"]
+
+
+def test_plan_csv_round_trip(tmp_path):
+    plan = plan_analytic(Problem("rt", M, STEP))
+    path = tmp_path / "plan.csv"
+    path.write_text(plan.to_csv_text())
+    back = read_plan_csv(path)
+    for a, b in ((plan.t, back.t), (plan.joints, back.joints), (plan.g, back.g), (plan.g_ref, back.g_ref)):
+        assert np.allclose(a, b, rtol=0, atol=1e-12)
+
+
+levels = st.tuples(st.floats(-6, 6), st.floats(-4, 4), st.floats(-2.0, 9.0))
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(levels, levels, st.floats(0.5, 30.0), st.floats(0.3, 2.0))
+def test_no_plan_marked_successful_breaks_a_limit(start, level, onset, hold):
+    """For random demands, feasible or not, every planner's success flag is honest."""
+    axes = {a: [Segment(start[i], None, 0.5), Segment(level[i], onset, hold)]
+            for i, a in enumerate(("gx", "gy", "gz"))}
+    p = Problem("random", M, demand_from_segments("random", start, axes))
+    for planner in (plan_analytic, plan_limited, plan_optimal):
+        plan = planner(p)
+        if plan.solver.success:
+            assert verify(plan, M).ok, (planner.__name__, [c.name for c in verify(plan, M).violated])
