@@ -70,7 +70,8 @@ def test_interrupted_run_leaves_the_earlier_output(tmp_path):
     first = [*cli, str(ROOT / "problems" / "paper-verification.toml"), "--method", "analytic", "--force"]
     assert subprocess.run([*first, "--out", str(tmp_path)], capture_output=True).returncode in (0, 1)
     before = digest(tmp_path)
-    long_run = [*cli, str(ROOT / "benchmarks" / "profiles" / "ten-minute-sequence.toml"), "--out", str(tmp_path)]
+    profile = ROOT / "benchmarks" / "profiles" / "ten-minute-sequence.toml"
+    long_run = [*cli, str(profile), "--out", str(tmp_path)]
     proc = subprocess.Popen(long_run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)  # into the solve (setup takes about 2 s; an earlier interrupt ends the same way)
     proc.send_signal(signal.SIGINT)
