@@ -118,3 +118,37 @@ def test_infeasible_demand_still_plans_and_reports_departures(tmp_path):
     assert info["violated"] == [] and info["demand"]["findings"][0]["kind"] == "hypogravity"
     low = [d for d in info["deviations"] if d["start_s"] < 5.0 < d["end_s"]]
     assert len(low) == 1 and low[0]["max_error"]["gz"] > 0.9 and low[0]["start_s"] < 4.0
+
+
+def test_quiet_in_a_pipe(tmp_path):
+    """No progress line and no solver chatter when the output is not a terminal."""
+    res = run("plan", VERIFICATION, "--out", str(tmp_path))
+    assert res.returncode == 0 and res.stderr == ""
+
+
+def test_progress_line_on_a_terminal(tmp_path):
+    """On a terminal the optimiser's iterations show live (and --quiet hides them)."""
+    import os
+    import pty
+
+    env = {k: v for k, v in os.environ.items() if k != "CI"}
+    outputs = []
+    for extra in ([], ["--quiet"]):
+        leader, follower = pty.openpty()
+        proc = subprocess.Popen([sys.executable, "-m", "htc_plan.cli", "plan", VERIFICATION, *extra],
+                                stdout=subprocess.DEVNULL, stderr=follower, env=env)
+        os.close(follower)
+        chunks = []
+        while True:
+            try:
+                data = os.read(leader, 4096)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append(data)
+        proc.wait()
+        os.close(leader)
+        outputs.append(b"".join(chunks).decode(errors="replace"))
+    assert "iteration" in outputs[0] and "optimal" in outputs[0]
+    assert "iteration" not in outputs[1]

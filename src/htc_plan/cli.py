@@ -7,6 +7,7 @@ failed; 2 bad input or usage.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
 import os
@@ -23,6 +24,7 @@ from .diagnose import diagnose
 from .errors import ProblemError
 from .plan import Plan
 from .problem import SOLVERS, WARM_STARTS, Problem, load_problem
+from .progress import Progress
 from .report import (
     compare_row,
     compare_table,
@@ -37,16 +39,20 @@ from .verify import Verification, deviations, verify
 EXIT_OK, EXIT_LIMIT, EXIT_INPUT = 0, 1, 2
 
 
-def planners() -> dict[str, Callable[[Problem, bool], Plan]]:
-    """Planner functions by method name: (problem, verbose) -> Plan."""
+Planner = Callable[..., Plan]
+
+
+def planners() -> dict[str, Planner]:
+    """Planner functions by method name: (problem, verbose=False, on_iteration=None) -> Plan."""
     from .analytic import plan_analytic
     from .limited import plan_limited
     from .optimal import plan_optimal
 
     return {
-        "analytic": lambda problem, verbose: plan_analytic(problem),
-        "limited": lambda problem, verbose: plan_limited(problem),
-        "optimal": lambda problem, verbose: plan_optimal(problem, verbose=verbose),
+        "analytic": lambda problem, verbose=False, on_iteration=None: plan_analytic(problem),
+        "limited": lambda problem, verbose=False, on_iteration=None: plan_limited(problem),
+        "optimal": lambda problem, verbose=False, on_iteration=None: plan_optimal(
+            problem, verbose=verbose, on_iteration=on_iteration),
     }
 
 
@@ -72,11 +78,19 @@ def _parser() -> argparse.ArgumentParser:
                     help="planner (default: the problem's, else optimal)")
     pl.add_argument("--out", type=Path, help="folder for plan.csv and summary.json")
     pl.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
+    pl.add_argument("--plot", action="store_true", help="also write the figures (PNG) to --out")
     _add_planner_options(pl)
     cp = sub.add_parser("compare", help="run every planner on a problem and tabulate them side by side")
     cp.add_argument("file", help="problem .toml or demand .csv")
     cp.add_argument("--out", type=Path, help="folder for each plan and compare.json")
     _add_planner_options(cp)
+    rp = sub.add_parser("report", help="plan and write figures and a self-contained report.html")
+    rp.add_argument("file", help="problem .toml or demand .csv")
+    rp.add_argument("--out", type=Path, required=True, help="folder for report.html, the PNGs and the plan")
+    rp.add_argument("--method", choices=sorted(planners()), help="planner (default: the problem's)")
+    rp.add_argument("--compare", action="store_true", help="run every planner and compare them")
+    rp.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
+    _add_planner_options(rp)
     return p
 
 
@@ -95,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_check(args)
         if args.verb == "compare":
             return cmd_compare(args)
+        if args.verb == "report":
+            return cmd_report(args)
         return cmd_plan(args)
     except ProblemError as exc:
         print(f"htc-plan: {exc.line()}", file=sys.stderr)
@@ -149,9 +165,13 @@ class Outcome:
     info: dict[str, object]
 
 
-def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool) -> Outcome:  # noqa: ANN001
+def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  # noqa: ANN001
+                progress: Progress | None = None) -> Outcome:
     start = time.perf_counter()
-    plan = planners()[method](problem.with_settings(method=method), verbose)
+    if progress is not None:
+        progress.stage(f"{problem.name}: {method}")
+    on_iteration = progress.iteration if progress is not None and progress.enabled else None
+    plan = planners()[method](problem.with_settings(method=method), verbose, on_iteration)
     verification = verify(plan, problem.machine)
     solver_ok = plan.solver is None or plan.solver.success
     code = EXIT_OK if (verification.ok and solver_ok and not findings) else EXIT_LIMIT
@@ -161,15 +181,73 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool) -
 
 def cmd_plan(args: argparse.Namespace) -> int:
     problem = _load(args)
+    if args.plot and args.out is None:
+        raise ProblemError("command line", "--plot", "", "needs --out DIR for the figures")
     if args.out is not None:
         _check_writable(args.out)
     findings = diagnose(problem)
-    out = run_planner(problem, problem.settings.method, findings, args.verbose)
+    with Progress(args.quiet or args.verbose) as progress:
+        out = run_planner(problem, problem.settings.method, findings, args.verbose, progress)
+        if args.plot:
+            progress.stage("figures")
+            pngs = figure_pngs(out, problem)
     if not args.quiet:
         _print_plan(problem, out.plan, out.verification, findings)
     if args.out is not None:
-        _write_outputs(args.out, out.plan, out.info, replace_good=(out.code == EXIT_OK or args.force))
+        suffix = _write_outputs(args.out, out.plan, out.info, replace_good=(out.code == EXIT_OK or args.force))
+        if args.plot:
+            _write_pngs(args.out, pngs, suffix)
     return out.code
+
+
+def figure_pngs(out: Outcome, problem: Problem) -> dict[str, bytes]:
+    """The plan's figures as PNG bytes, by file stem."""
+    from .plots import plan_figures
+
+    return {name: _png(fig) for name, fig in plan_figures(out.plan, out.verification, problem.machine).items()}
+
+
+def _png(fig) -> bytes:  # noqa: ANN001
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    return buf.getvalue()
+
+
+def _write_pngs(folder: Path, pngs: dict[str, bytes], suffix: str) -> None:
+    for name, data in pngs.items():
+        write_atomic(folder / f"{name}{suffix}.png", data)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Plan (or compare) and write the PNGs, plan.csv, summary.json and one report.html."""
+    from .htmlpage import page
+    from .plots import compare_figure
+
+    problem = _load(args)
+    _check_writable(args.out)
+    findings = diagnose(problem)
+    methods = list(planners()) if args.compare else [problem.settings.method]
+    main_method = "optimal" if args.compare else problem.settings.method
+    with Progress(args.quiet or args.verbose) as progress:
+        outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in methods}
+        progress.stage("figures")
+        main = outcomes[main_method]
+        pngs = figure_pngs(main, problem)
+        rows = None
+        if args.compare:
+            pngs["compare"] = _png(compare_figure({m: o.plan for m, o in outcomes.items()}))
+            rows = [compare_row(m, o.plan, o.verification, o.info["run_time_s"]) for m, o in outcomes.items()]
+    suffix = _write_outputs(args.out, main.plan, main.info, replace_good=(main.code == EXIT_OK or args.force))
+    _write_pngs(args.out, pngs, suffix)
+    report = args.out / f"report{suffix}.html"
+    write_atomic(report, page(main.info, pngs, rows))
+    if not args.quiet:
+        if rows:
+            print(compare_table(rows))
+        else:
+            _print_plan(problem, main.plan, main.verification, findings)
+        print(f"report: {report}")
+    return main.code
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -178,7 +256,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.out is not None:
         _check_writable(args.out)
     findings = diagnose(problem)
-    outcomes = {m: run_planner(problem, m, findings, args.verbose) for m in planners()}
+    with Progress(args.quiet or args.verbose) as progress:
+        outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in planners()}
     rows = [compare_row(m, o.plan, o.verification, o.info["run_time_s"]) for m, o in outcomes.items()]
     if not args.quiet:
         samples = len(problem.demand.grid(problem.rate_hz))
@@ -238,33 +317,38 @@ def _jsonable(x: object) -> object:
     return x
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write text to a temporary file beside path, then rename it over path."""
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write text or bytes to a temporary file beside path, then rename it over path."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # as an ordinary new file, not mkstemp's 0600
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
-def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool) -> None:
-    """plan.csv and summary.json; a failed plan does not replace a successful earlier one."""
-    csv_path, json_path = out / "plan.csv", out / "summary.json"
-    if not replace_good and json_path.exists():
+def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool) -> str:
+    """plan.csv and summary.json; a failed plan does not replace a successful earlier one: it goes
+    to plan.failed.csv and summary.failed.json. Returns the suffix used ("" or ".failed")."""
+    suffix = ""
+    if not replace_good and (out / "summary.json").exists():
         try:
-            earlier = json.loads(json_path.read_text(encoding="utf-8"))
+            earlier = json.loads((out / "summary.json").read_text(encoding="utf-8"))
         except (OSError, ValueError):
             earlier = {}
         if earlier.get("exit_code") == EXIT_OK:
-            csv_path, json_path = out / "plan.failed.csv", out / "summary.failed.json"
+            suffix = ".failed"
             print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
-                  f"{csv_path.name} and {json_path.name} (--force replaces it)", file=sys.stderr)
+                  f"plan{suffix}.csv and summary{suffix}.json (--force replaces it)", file=sys.stderr)
     text = json.dumps(_jsonable(info), indent=2, allow_nan=False)
-    write_atomic(csv_path, plan.to_csv_text())
-    write_atomic(json_path, text + "\n")
+    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_text())
+    write_atomic(out / f"summary{suffix}.json", text + "\n")
+    return suffix
 
 
 if __name__ == "__main__":

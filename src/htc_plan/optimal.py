@@ -30,6 +30,7 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -68,12 +69,45 @@ def control_grid(problem: Problem) -> Grid:
     return Grid(float(problem.demand.t[0]), duration / n, n)
 
 
+class _Iterations(ca.Callback):
+    """IPOPT's per-iteration hook: hands (iteration, objective) to whoever listens now."""
+
+    def __init__(self, nx: int, ng: int, npar: int) -> None:
+        ca.Callback.__init__(self)
+        self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": npar, "lam_p": npar, "f": 1}
+        self.listener = None
+        self.count = 0
+        self.construct("iterations", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.sizes.get(ca.nlpsol_out(i), 0), 1)
+
+    def eval(self, arg: list) -> list:  # noqa: ANN001
+        self.count += 1
+        if self.listener is not None:
+            self.listener(self.count, float(arg[ca.nlpsol_out().index("f")]))
+        return [0]
+
+
 @dataclass(frozen=True)
 class _NLP:
     solver: ca.Function
     setup_s: float
     n_vars: int
     n_cons: int
+    iterations: _Iterations | None = None
 
 
 def _pack_index(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -92,10 +126,13 @@ def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], re
     pieces = shooting.build(m, n, h, weights, reg, solver)
     opts: dict[str, object] = {"print_time": False, "error_on_fail": False}
     limit = {"max_wall_time": time_limit} if time_limit else {}
+    hook = None
     if solver == "ipopt":
         opts["ipopt"] = {"max_iter": max_iter, "tol": tol, "print_level": 5 if verbose else 0, "sb": "yes",
                          "mu_strategy": "adaptive", "constr_viol_tol": 1e-9, **limit}
         opts.update(pieces.functions)
+        hook = _Iterations(int(pieces.w.shape[0]), int(pieces.g.shape[0]), int(pieces.par.shape[0]))
+        opts["iteration_callback"] = hook
     else:  # fatrop takes the derivative functions through casadi's function cache
         names = {"jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f", "hess_lag": "nlp_hess_l"}
         opts["cache"] = {names[k]: fn for k, fn in pieces.functions.items()}
@@ -104,7 +141,7 @@ def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], re
         opts["fatrop"] = {"max_iter": max_iter, "tol": tol, "print_level": 10 if verbose else 0,
                           **({"max_wall_time": time_limit} if time_limit else {})}
     nlp = ca.nlpsol("htc", solver, {"x": pieces.w, "p": pieces.par, "f": pieces.f, "g": pieces.g}, opts)
-    return _NLP(nlp, time.perf_counter() - start, int(pieces.w.shape[0]), int(pieces.g.shape[0]))
+    return _NLP(nlp, time.perf_counter() - start, int(pieces.w.shape[0]), int(pieces.g.shape[0]), hook)
 
 
 # Limit factors: onset x, y, z; range x, y, z; arm, roll, pitch acceleration; arm speed;
@@ -224,7 +261,8 @@ class _Solution:
 
 
 def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u: np.ndarray,
-           x0: np.ndarray, factor: np.ndarray, verbose: bool) -> _Solution:
+           x0: np.ndarray, factor: np.ndarray, verbose: bool,
+           on_iteration: Callable[[int, float], None] | None = None) -> _Solution:
     sc = scales(m)
     xi, ui = _pack_index(grid.n)
     w0 = np.empty(nlp.n_vars)
@@ -232,8 +270,14 @@ def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u:
     lbx, ubx, lbg, ubg = bounds(m, grid, factor, x0)
     w0 = np.clip(w0, lbx, ubx)
     start = time.perf_counter()
-    with _quiet(not verbose), _interruptible() as interrupted:
-        res = nlp.solver(x0=w0, p=par.ravel(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    if nlp.iterations is not None:
+        nlp.iterations.count, nlp.iterations.listener = 0, on_iteration
+    try:
+        with _quiet(not verbose), _interruptible() as interrupted:
+            res = nlp.solver(x0=w0, p=par.ravel(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    finally:
+        if nlp.iterations is not None:
+            nlp.iterations.listener = None
     if interrupted:  # casadi turns Ctrl-C into a failed solve; make it an interrupt again
         raise KeyboardInterrupt
     elapsed = time.perf_counter() - start
@@ -336,7 +380,8 @@ class _Attempt:
         return (not self.converged, not self.ver.ok, self.sol.objective)
 
 
-def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool = False) -> Plan:
+def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool = False,
+                 on_iteration: Callable[[int, float], None] | None = None) -> Plan:
     """Plan the whole profile as one NLP, warm-started from warm_start (default: the analytic
     plan); checked on the output grid and re-solved with tightened limits until verify passes.
 
@@ -357,7 +402,7 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
     setup = time.perf_counter() - total
 
     def attempt(x: np.ndarray, u: np.ndarray, factor: np.ndarray) -> _Attempt:
-        sol = _solve(nlp, m, grid, par, x, u, x0, factor, verbose)
+        sol = _solve(nlp, m, grid, par, x, u, x0, factor, verbose, on_iteration)
         xs = rollout(x0, sol.u, grid.h)
         plan = make_plan(t_out, dense(grid, xs, sol.u, t_out), g_ref, m, "optimal")
         return _Attempt(sol, xs, plan, verify(plan, m))

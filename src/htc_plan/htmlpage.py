@@ -1,0 +1,101 @@
+"""One self-contained HTML page (images embedded, no network) from a summary and PNG figures."""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+
+from .report import fmt_windows
+
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; }
+th { background: #f0f0f0; }
+td.violated { background: #fdd; font-weight: bold; } td.binding { background: #ffe9c7; }
+.verdict { font-size: 1.2em; padding: 0.5em 0.8em; display: inline-block; }
+.ok { background: #dfd; } .bad { background: #fdd; }
+img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
+"""
+
+
+def _num(x: object) -> str:
+    if isinstance(x, float):
+        return "-" if not math.isfinite(x) else f"{x:.4g}"
+    return html.escape(str(x))
+
+
+def _status(c: dict) -> str:
+    return "violated" if c["violated"] else ("binding" if c["binding"] else "ok")
+
+
+def limits_table(info: dict) -> str:
+    rows = []
+    for c in info["limits"]:
+        st = _status(c)
+        windows = fmt_windows(tuple(tuple(w) for w in c["windows"]))
+        bound = f"{_num(c['low'])} .. {_num(c['high'])} {html.escape(c['unit'])}"
+        rows.append(f"<tr><td>{html.escape(c['name'])}</td><td>{_num(c['peak'])}</td>"
+                    f"<td>{_num(c['peak_time_s'])}</td><td>{bound}</td><td>{_num(c['margin'])}</td>"
+                    f"<td class='{st}'>{st}</td><td>{html.escape(windows)}</td></tr>")
+    return ("<table id='limits'><tr><th>limit</th><th>peak</th><th>at s</th><th>range</th><th>margin</th>"
+            "<th>status</th><th>violated during</th></tr>" + "".join(rows) + "</table>")
+
+
+def tracking_table(info: dict) -> str:
+    rows = "".join(f"<tr><td>{html.escape(axis)}</td><td>{_num(e['rms'])}</td><td>{_num(e['max'])}</td>"
+                   f"<td>{_num(e['max_time_s'])}</td></tr>" for axis, e in info["tracking"].items())
+    return ("<table id='tracking'><tr><th>error</th><th>rms g</th><th>max g</th><th>max at s</th></tr>"
+            + rows + "</table>")
+
+
+def compare_table(rows: list[dict]) -> str:
+    axes = ("gx", "gy", "gz", "|g|")
+    head = "".join(f"<th>{a} rms / max g</th>" for a in axes)
+    body = "".join(
+        f"<tr><td>{html.escape(r['method'])}</td>"
+        + "".join(f"<td>{_num(r['tracking'][a]['rms'])} / {_num(r['tracking'][a]['max'])}</td>" for a in axes)
+        + f"<td>{html.escape(', '.join(r['violated']) or 'none')}</td>"
+        f"<td>{html.escape(', '.join(r['binding']) or 'none')}</td><td>{_num(r['run_time_s'])}</td></tr>"
+        for r in rows)
+    return (f"<table id='compare'><tr><th>method</th>{head}<th>violated</th><th>binding</th><th>time s</th></tr>"
+            f"{body}</table>")
+
+
+def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None = None) -> str:
+    """The report page: verdict, demand findings, deviations, limit and tracking tables, figures."""
+    ok = info["success"]
+    verdict = ("every limit holds and the demand is feasible" if ok
+               else "the plan or the demand breaks a limit, or the solver failed")
+    findings = "".join(f"<li>{html.escape(f['kind'])} on {html.escape(f['axis'])}: "
+                       f"{html.escape(f['advice'])} ({html.escape(fmt_windows(tuple(map(tuple, f['windows']))))})</li>"
+                       for f in info["demand"]["findings"])
+    devs = sorted(info.get("deviations", []), key=lambda d: -max(d["max_error"].values()))[:10]
+    dev_rows = "".join(f"<tr><td>{d['start_s']:.2f}-{d['end_s']:.2f}</td>"
+                       f"<td>{_num(max(d['max_error'].values()))}</td>"
+                       f"<td>{html.escape(', '.join(d['limits']) or 'none')}</td></tr>" for d in devs)
+    solver = info.get("solver") or {}
+    imgs = "".join(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' "
+                   f"src='data:image/png;base64,{base64.b64encode(png).decode()}'>" for name, png in figures.items())
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        f"<title>htc-plan report: {html.escape(info['name'])}</title><style>{STYLE}</style></head><body>",
+        f"<h1>{html.escape(info['name'])}</h1>",
+        f"<p>Problem {html.escape(str(info['problem']))}, machine {html.escape(info['machine'])}, method "
+        f"{html.escape(info['method'])}, {info['demand']['samples']} samples at {_num(info['rate_hz'])} Hz.</p>",
+        f"<p class='verdict {'ok' if ok else 'bad'}'>Exit code {info['exit_code']}: {verdict}.</p>",
+        f"<p>Solver: {html.escape(str(solver.get('status', '')))}: {html.escape(str(solver.get('message', '')))}"
+        f"; {solver.get('iterations', 0)} iterations; run time {_num(info['run_time_s'])} s.</p>",
+        "<h2>Demand</h2>",
+        f"<ul>{findings}</ul>" if findings else "<p>No infeasibility found in the demand.</p>",
+    ]
+    if compare_rows:
+        parts += ["<h2>Planners compared</h2>", compare_table(compare_rows)]
+    parts += ["<h2>Limits</h2>", limits_table(info), "<h2>Tracking</h2>", tracking_table(info)]
+    if dev_rows:
+        parts += ["<h2>Where the plan departs from the demand (largest first)</h2>",
+                  "<table id='deviations'><tr><th>s</th><th>max error g</th><th>limits there</th></tr>"
+                  f"{dev_rows}</table>"]
+    parts += ["<h2>Figures</h2>", imgs, "</body></html>"]
+    return "\n".join(parts)
