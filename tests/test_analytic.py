@@ -2,14 +2,12 @@
 
 import numpy as np
 import pytest
+from helpers import levels, step_problem
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from htc_plan.analytic import plan_analytic, roll_angle
-from htc_plan.demand import Segment, demand_from_segments
 from htc_plan.kinematics import cabin_g
-from htc_plan.machine import default_machine
-from htc_plan.problem import Problem
 from htc_plan.verify import verify
 
 
@@ -73,18 +71,12 @@ def test_pitch_compensation_for_pure_gz(plan, htc07):
     assert np.allclose(plan.column("theta"), np.arctan(a_t / np.sqrt(a_n**2 + 1)), atol=1e-9)
 
 
-levels = st.tuples(st.floats(-3, 3), st.floats(-2, 2), st.floats(1.2, 6.0))
-
-
 @settings(max_examples=30, deadline=None)
-@given(levels, levels, st.floats(0.3, 4.0), st.floats(1.0, 4.0))
+@given(levels(3, 2, (1.2, 6.0)), levels(3, 2, (1.2, 6.0)), st.floats(0.3, 4.0), st.floats(1.0, 4.0))
 def test_inverse_then_forward_returns_the_demand(start, level, onset, hold):
     """Random feasible demands (|G| >= 1 throughout, from a 3 s hold so that an offset can begin
     early): forward kinematics of the inverse returns the demand."""
-    axes = {a: [Segment(start[i], None, 3.0), Segment(level[i], onset, hold)]
-            for i, a in enumerate(("gx", "gy", "gz"))}
-    demand = demand_from_segments("random", start, axes)
-    p = plan_analytic(Problem("random", default_machine(), demand, rate_hz=200.0))
+    p = plan_analytic(step_problem(start, level, onset, hold, first_hold=3.0))
     achieved = np.column_stack(cabin_g(p.column("psi_d"), p.column("psi_dd"), p.column("phi"),
                                        p.column("theta"), 8.0, 9.81))
     assert np.abs(achieved - p.g_ref).max() < 1e-4

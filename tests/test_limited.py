@@ -5,10 +5,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from htc_plan.demand import Demand, Segment, demand_from_segments
+from htc_plan.demand import Demand
 from htc_plan.limited import plan_limited
 from htc_plan.machine import default_machine
 from htc_plan.problem import Problem, load_problem
@@ -41,16 +42,10 @@ def test_verification_profile_follows_closely_but_lags(verification_problem):
     assert 0.01 < v.error("gx").max
 
 
-levels = st.tuples(st.floats(-6, 6), st.floats(-4, 4), st.floats(-2.0, 9.0))
-
-
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(levels, levels, st.floats(0.5, 40.0), st.floats(0.2, 3.0))
+@given(levels(6, 4, (-2.0, 9.0)), levels(6, 4, (-2.0, 9.0)), st.floats(0.5, 40.0), st.floats(0.2, 3.0))
 def test_joint_limits_hold_on_random_demands(start, level, onset, hold):
-    axes = {a: [Segment(start[i], None, 0.5), Segment(level[i], onset, hold)]
-            for i, a in enumerate(("gx", "gy", "gz"))}
-    p = Problem("random", M, demand_from_segments("random", start, axes))
-    assert keeps_joint_limits(plan_limited(p), M) == []
+    assert keeps_joint_limits(plan_limited(step_problem(start, level, onset, hold)), M) == []
 
 
 def step_demand():

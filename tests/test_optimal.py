@@ -3,10 +3,11 @@
 import os
 
 import numpy as np
+from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from htc_plan.demand import Demand, Segment, demand_from_segments
+from htc_plan.demand import Demand
 from htc_plan.machine import default_machine
 from htc_plan.optimal import control_grid, guess_from_plan, objective, plan_optimal, rollout
 from htc_plan.problem import Problem
@@ -74,21 +75,17 @@ def test_failure_is_a_result_with_a_reason():
     assert "did not converge" in plan.solver.message and plan.solver.status != ""
 
 
-levels = st.tuples(st.floats(-4, 4), st.floats(-3, 3), st.floats(-1.0, 7.0))
 
 
 EXAMPLES = int(os.environ.get("HTC_PLAN_EXAMPLES", 8))  # more for a local soak run
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(levels, levels, st.floats(0.5, 30.0), st.floats(0.5, 3.0))
+@given(levels(4, 3, (-1.0, 7.0)), levels(4, 3, (-1.0, 7.0)), st.floats(0.5, 30.0), st.floats(0.5, 3.0))
 def test_limits_hold_at_200_hz_on_random_demands(start, level, onset, hold):
     """Random demands, feasible or not (fast onsets, |G| < 1, Gz sign changes): a plan marked
     successful keeps every limit on the output grid."""
-    axes = {a: [Segment(start[i], None, 1.0), Segment(level[i], onset, hold)]
-            for i, a in enumerate(("gx", "gy", "gz"))}
-    p = Problem("random", M, demand_from_segments("random", start, axes))
-    plan = plan_optimal(p)
+    plan = plan_optimal(step_problem(start, level, onset, hold, first_hold=1.0))
     v = verify(plan, M)
     assert plan.solver.success, plan.solver.message
     assert v.ok, [c.name for c in v.violated]

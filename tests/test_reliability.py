@@ -11,11 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from htc_plan.analytic import plan_analytic
-from htc_plan.demand import Demand, Segment, demand_from_segments
+from htc_plan.demand import Demand
 from htc_plan.limited import plan_limited
 from htc_plan.machine import default_machine
 from htc_plan.optimal import plan_optimal
@@ -103,16 +104,11 @@ def test_plan_csv_round_trip(tmp_path):
         assert np.allclose(a, b, rtol=0, atol=1e-12)
 
 
-levels = st.tuples(st.floats(-6, 6), st.floats(-4, 4), st.floats(-2.0, 9.0))
-
-
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(levels, levels, st.floats(0.5, 30.0), st.floats(0.3, 2.0))
+@given(levels(6, 4, (-2.0, 9.0)), levels(6, 4, (-2.0, 9.0)), st.floats(0.5, 30.0), st.floats(0.3, 2.0))
 def test_no_plan_marked_successful_breaks_a_limit(start, level, onset, hold):
     """For random demands, feasible or not, every planner's success flag is honest."""
-    axes = {a: [Segment(start[i], None, 0.5), Segment(level[i], onset, hold)]
-            for i, a in enumerate(("gx", "gy", "gz"))}
-    p = Problem("random", M, demand_from_segments("random", start, axes))
+    p = step_problem(start, level, onset, hold)
     for planner in (plan_analytic, plan_limited, plan_optimal):
         plan = planner(p)
         if plan.solver.success:

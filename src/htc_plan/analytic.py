@@ -134,7 +134,13 @@ def pitch_angle(gx_ref: np.ndarray, gz_ref: np.ndarray, s: np.ndarray, gy0: np.n
         idx = np.maximum.accumulate(np.where(sign != 0, np.arange(len(sign)), 0))
         idx[: nonzero[0]] = nonzero[0]
         sign = sign[idx]
-    return continuous(np.where(sign >= 0, beta + x, beta + np.pi - x))
+    raw = np.where(sign >= 0, beta + x, beta + np.pi - x)
+    # Where s and Gy0 both vanish (the whole load along Gy) the pitch does not act on G: hold it.
+    free = r < 1e-9 * np.maximum(1.0, np.abs(gx_ref) + np.abs(gz_ref))
+    if free.any():
+        keep = np.maximum.accumulate(np.where(free, 0, np.arange(len(raw))))
+        raw = np.where(free & (keep == 0) & free[0], 0.0, raw[keep])
+    return continuous(raw)
 
 
 def continuous(angle: np.ndarray) -> np.ndarray:

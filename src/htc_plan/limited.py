@@ -66,9 +66,12 @@ def plan_limited(problem: Problem) -> Plan:
     goal = np.zeros((n, 3, 3))
     for j in range(3):
         lo, hi = _range(m, j)
-        goal[:, j, 0] = np.clip(target.column(cols[j][0]), lo, hi)
+        angle = target.column(cols[j][0])
+        goal[:, j, 0] = np.clip(angle, lo, hi)
         goal[:, j, 1] = np.clip(target.column(cols[j][1]), -vel_lim[j], vel_lim[j])
         goal[:, j, 2] = np.clip(target.column(cols[j][2]), -acc_lim[j], acc_lim[j])
+        at_bound = (angle <= lo) | (angle >= hi)  # come to rest there rather than run through
+        goal[at_bound, j, 1:] = 0.0
     state = np.zeros((3, 3))  # joint × (angle, rate, acceleration): start at rest on the target
     state[:, 0] = goal[0, :, 0]
     state[0, 0], state[0, 1] = 0.0, goal[0, 0, 1]

@@ -43,6 +43,16 @@ def _fit(ax, x: np.ndarray, low: float, high: float) -> None:  # noqa: ANN001
     ax.set_ylim(lo, hi)
 
 
+def _series(ax, t: np.ndarray, x: np.ndarray, low: float | None, high: float | None,  # noqa: ANN001
+            label: str = "limit", view: np.ndarray | None = None) -> None:
+    """Fit the view to x (or view), then draw the limits in view and mark the samples beyond."""
+    if low is None or high is None:
+        return
+    _fit(ax, x if view is None else view, low, high)
+    _limits(ax, low, high, label)
+    _broken(ax, t, x, low, high)
+
+
 def _title(fig: Figure, plan: Plan, what: str) -> None:
     fig.suptitle(f"{what} ({plan.method})", fontsize=11)
 
@@ -56,9 +66,7 @@ def arm_figure(plan: Plan, machine: Machine) -> Figure:
                                 (axes[1], "psi_dd", a, "arm acceleration (rad/s²)")):
         x = plan.column(col)
         ax.plot(plan.t, x, color="tab:blue", linewidth=1.2, label=col.replace("_", " "))
-        _fit(ax, x, -lim, lim)
-        _limits(ax, -lim, lim)
-        _broken(ax, plan.t, x, -lim, lim)
+        _series(ax, plan.t, x, -lim, lim)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
@@ -74,9 +82,8 @@ def g_figure(plan: Plan, machine: Machine) -> Figure:
     for i, (ax, limits) in enumerate(zip(axes[:3], machine.axes, strict=True)):
         ax.plot(plan.t, plan.g_ref[:, i], color="0.2", linewidth=1.0, linestyle=":", label="demanded")
         ax.plot(plan.t, plan.g[:, i], color="tab:blue", linewidth=1.2, label="achieved")
-        _fit(ax, np.concatenate([plan.g[:, i], plan.g_ref[:, i]]), limits.min_g, limits.max_g)
-        _limits(ax, limits.min_g, limits.max_g, "range")
-        _broken(ax, plan.t, plan.g[:, i], limits.min_g, limits.max_g)
+        _series(ax, plan.t, plan.g[:, i], limits.min_g, limits.max_g, "range",
+                view=np.concatenate([plan.g[:, i], plan.g_ref[:, i]]))
         ax.set_ylabel(f"{AXES[i]} (g)")
     mag, mag_ref = np.linalg.norm(plan.g, axis=1), np.linalg.norm(plan.g_ref, axis=1)
     axes[3].plot(plan.t, mag_ref, color="0.2", linewidth=1.0, linestyle=":", label="demanded")
@@ -103,10 +110,7 @@ def gimbal_figure(plan: Plan, machine: Machine) -> Figure:
             ax = axes[r, c]
             x = plan.column(col)
             ax.plot(plan.t, x, color="tab:blue", linewidth=1.1)
-            if lo is not None and hi is not None:
-                _fit(ax, x, lo, hi)
-                _limits(ax, lo, hi)
-                _broken(ax, plan.t, x, lo, hi)
+            _series(ax, plan.t, x, lo, hi)
             ax.set_ylabel(f"{joint.name} {unit}")
             ax.grid(alpha=0.3)
         axes[2, c].set_xlabel("t (s)")
