@@ -104,7 +104,6 @@ class _Iterations(ca.Callback):
 @dataclass(frozen=True)
 class _NLP:
     solver: ca.Function
-    setup_s: float
     n_vars: int
     n_cons: int
     iterations: _Iterations | None = None
@@ -122,7 +121,6 @@ def _pack_index(n: int) -> tuple[np.ndarray, np.ndarray]:
 def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float,
            solver: str, max_iter: int, tol: float, time_limit: float | None, verbose: bool) -> _NLP:
     """The NLP solver for this structure (cached: the reference enters as a parameter)."""
-    start = time.perf_counter()
     pieces = shooting.build(m, n, h, weights, reg, solver)
     opts: dict[str, object] = {"print_time": False, "error_on_fail": False}
     limit = {"max_wall_time": time_limit} if time_limit else {}
@@ -141,7 +139,7 @@ def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], re
         opts["fatrop"] = {"max_iter": max_iter, "tol": tol, "print_level": 10 if verbose else 0,
                           **({"max_wall_time": time_limit} if time_limit else {})}
     nlp = ca.nlpsol("htc", solver, {"x": pieces.w, "p": pieces.par, "f": pieces.f, "g": pieces.g}, opts)
-    return _NLP(nlp, time.perf_counter() - start, int(pieces.w.shape[0]), int(pieces.g.shape[0]), hook)
+    return _NLP(nlp, int(pieces.w.shape[0]), int(pieces.g.shape[0]), hook)
 
 
 # Limit factors: onset x, y, z; range x, y, z; arm, roll, pitch acceleration; arm speed;
