@@ -23,15 +23,7 @@ import math
 import time
 
 import numpy as np
-from ruckig import (
-    ControlInterface,
-    InputParameter,
-    OutputParameter,
-    Result,
-    Ruckig,
-    RuckigError,
-    Synchronization,
-)
+from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, RuckigError
 
 from .analytic import plan_analytic, with_report
 from .machine import Machine
@@ -77,49 +69,56 @@ def plan_limited(problem: Problem) -> Plan:
     state[0, 0], state[0, 1] = 0.0, goal[0, 0, 1]
     joints = np.repeat(state[None], n, axis=0)  # a locked joint stays where it starts
     fallbacks = 0
-    if free:
-        otg = Ruckig(len(free), dt)
-        inp, out = InputParameter(len(free)), OutputParameter(len(free))
-        inp.per_dof_control_interface = [ControlInterface.Velocity if j == 0 else ControlInterface.Position
-                                         for j in free]
-        inp.synchronization = Synchronization.No
-        inp.min_position = [_range(m, j)[0] for j in free]
-        inp.max_position = [_range(m, j)[1] for j in free]
-        inp.max_velocity = [vel_lim[j] for j in free]
-        _, jerk = arm_limits(m, goal[:1, 0, 1], g_ref[:1])
-        inp.max_jerk = [jerk if j == 0 else math.inf for j in free]
-        static_acc = [acc_lim[j] for j in free]
-        arm = free.index(0) if 0 in free else None
-        dominant = np.array([a.max_onset for a in m.axes])[np.argmax(np.abs(g_ref), axis=1)]
-        radial = dominant * m.gravity_m_per_s2 / (2.0 * m.arm_length_m)
-        aims = goal[:, free].tolist()  # per sample, per free joint: (angle, rate, acceleration)
-        radial = radial.tolist()
-        cur = state[free].tolist()
-        rows = [cur]
-        for i in range(n - 1):
-            amax = list(static_acc)
-            if arm is not None and cur[arm][1] != 0.0:
-                amax[arm] = min(amax[arm], radial[i + 1] / abs(cur[arm][1]))
+    raw_acc = np.column_stack([target.column(c[2]) for c in cols])
+    dominant = np.array([a.max_onset for a in m.axes])[np.argmax(np.abs(g_ref), axis=1)]
+    radial = (dominant * m.gravity_m_per_s2 / (2.0 * m.arm_length_m)).tolist()
+    _, jerk = arm_limits(m, goal[:1, 0, 1], g_ref[:1])
+    for j in free:
+        lo, hi = _range(m, j)
+        otg = Ruckig(1, dt)
+        inp, out = InputParameter(1), OutputParameter(1)
+        inp.control_interface = ControlInterface.Velocity if j == 0 else ControlInterface.Position
+        inp.min_position, inp.max_position, inp.max_velocity = [lo], [hi], [vel_lim[j]]
+        inp.max_jerk = [jerk if j == 0 else math.inf]
+        # Steps i -> i+1 where the target itself keeps the limits, once the joint is on target:
+        # there the plan is the target and no trajectory needs computing.
+        amax_on = np.full(n, acc_lim[j])
+        if j == 0:
+            amax_on = np.minimum(amax_on, np.asarray(radial) / np.maximum(np.abs(goal[:, 0, 1]), 1e-12))
+        easy = np.abs(raw_acc[1:, j]) <= amax_on[:-1]
+        if j == 0:
+            easy &= np.abs(np.diff(goal[:, 0, 2])) <= jerk * dt
+        hard = np.flatnonzero(~easy)
+        rows = np.empty((n, 3))
+        rows[0] = state[j]
+        cur = state[j].tolist()
+        aims = goal[:, j].tolist()
+        i = 0
+        while i < n - 1:
+            if all(abs(c - g) <= 1e-9 for c, g in zip(cur, aims[i], strict=True)):
+                k = int(hard[np.searchsorted(hard, i)]) if hard.size and hard[-1] >= i else n - 1
+                if k > i:  # follow the target up to the next step it cannot take itself
+                    rows[i + 1:k + 1] = goal[i + 1:k + 1, j]
+                    cur, i = aims[k], k
+                    continue
+            amax = acc_lim[j] if j != 0 or cur[1] == 0.0 else min(acc_lim[j], radial[i + 1] / abs(cur[1]))
             aim = aims[i + 1]
-            inp.current_position = [c[0] for c in cur]
-            inp.current_velocity = [c[1] for c in cur]
-            inp.current_acceleration = [c[2] for c in cur]
-            inp.target_position = [a[0] for a in aim]
-            inp.target_velocity = [a[1] for a in aim]
-            inp.target_acceleration = [min(max(a[2], -lim), lim) for a, lim in zip(aim, amax, strict=True)]
-            inp.max_acceleration = amax
+            inp.current_position, inp.current_velocity, inp.current_acceleration = [cur[0]], [cur[1]], [cur[2]]
+            inp.target_position, inp.target_velocity = [aim[0]], [aim[1]]
+            inp.target_acceleration = [min(max(aim[2], -amax), amax)]
+            inp.max_acceleration = [amax]
             try:
                 result = otg.update(inp, out)
             except (RuckigError, ValueError):  # ValueError: a result code the binding does not name
                 result = Result.Error
             if result in _OK:
-                new = (out.new_position, out.new_velocity, out.new_acceleration)
-                cur = [list(x) for x in zip(*new, strict=True)]
+                cur = [out.new_position[0], out.new_velocity[0], out.new_acceleration[0]]
             else:
                 fallbacks += 1
-                cur = [_fallback(c, gl, lim, dt) for c, gl, lim in zip(cur, aim, amax, strict=True)]
-            rows.append(cur)
-        joints[:, free] = np.asarray(rows)
+                cur = _fallback(cur, aim, amax, dt)
+            rows[i + 1] = cur
+            i += 1
+        joints[:, j] = rows
     message = f"followed the analytic targets at {problem.rate_hz:g} Hz"
     if fallbacks:
         message += f"; {fallbacks} steps fell back to a bang step toward the target"
