@@ -42,6 +42,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--count", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--methods", nargs="+", default=list(planners()))
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     problems = [random_problem(rng, i) for i in range(args.count)]
@@ -50,7 +51,8 @@ def main() -> None:
           f"{infeasible} of them infeasible before planning\n")
     print("| method | succeeded | failed with a reason | successful but broke a limit | median s | max s |")
     print("|---|---|---|---|---|---|")
-    for method, planner in planners().items():
+    for method in args.methods:
+        planner = planners()[method]
         counts, reasons, times = collections.Counter(), collections.Counter(), []
         for p in problems:
             start = time.perf_counter()
