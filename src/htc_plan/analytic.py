@@ -24,6 +24,7 @@ Step 5: rates and accelerations of roll and pitch by the backward differences 6.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -50,25 +51,25 @@ def onset_step(w: float, k: float, dt: float) -> float | None:
     disc = -2.0 * w**6 * dt * dt - w**4 + a2 * k
     if disc < 0.0:
         return None
-    return (-2.0 * w**3 * dt + np.sqrt(disc)) / a2
+    return (-2.0 * w**3 * dt + math.sqrt(disc)) / a2
 
 
 def _march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """March 6.8 through k; where no real root exists, restart at the quasi-static speed k^¼
     with zero acceleration (the one exact state there). Returns speed, acceleration, restarts."""
-    w = np.empty_like(k)
-    a = np.zeros_like(k)
-    reset = np.zeros(len(k), dtype=bool)
-    w[0] = k[0] ** 0.25
-    for i in range(1, len(k)):
-        acc = onset_step(w[i - 1], k[i], dt)
+    ks = k.tolist()
+    w, a, reset = [ks[0] ** 0.25], [0.0], [False]
+    for ki in ks[1:]:
+        acc = onset_step(w[-1], ki, dt)
         if acc is None:
-            w[i] = k[i] ** 0.25
-            reset[i] = True
+            w.append(ki**0.25)
+            a.append(0.0)
+            reset.append(True)
         else:
-            w[i] = w[i - 1] + acc * dt
-            a[i] = acc
-    return w, a, reset
+            w.append(w[-1] + acc * dt)
+            a.append(acc)
+            reset.append(False)
+    return np.array(w), np.array(a), np.array(reset)
 
 
 def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -79,17 +80,17 @@ def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     root, it takes B's state, so the arm slows down ahead of each offset.
     """
     wb, ab, _ = _march(k[::-1], dt)
-    wb, ab = wb[::-1], -ab[::-1]
-    w = np.empty_like(k)
-    a = np.empty_like(k)
-    w[0], a[0] = wb[0], ab[0]
-    for i in range(1, len(k)):
-        acc = onset_step(w[i - 1], k[i], dt)
-        if acc is not None and w[i - 1] + acc * dt <= wb[i]:
-            w[i], a[i] = w[i - 1] + acc * dt, acc
+    wbl, abl, ks = wb[::-1].tolist(), (-ab[::-1]).tolist(), k.tolist()
+    w, a = [wbl[0]], [abl[0]]
+    for i in range(1, len(ks)):
+        acc = onset_step(w[-1], ks[i], dt)
+        if acc is not None and w[-1] + acc * dt <= wbl[i]:
+            w.append(w[-1] + acc * dt)
+            a.append(acc)
         else:
-            w[i], a[i] = wb[i], ab[i]
-    return w, a
+            w.append(wbl[i])
+            a.append(abl[i])
+    return np.array(w), np.array(a)
 
 
 def sn_series(u: np.ndarray | float) -> np.ndarray | float:

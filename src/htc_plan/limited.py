@@ -30,8 +30,6 @@ from .machine import Machine
 from .plan import Plan, make_plan
 from .problem import Problem
 
-_OK = (Result.Working, Result.Finished)
-
 
 def arm_limits(m: Machine, psi_d: np.ndarray, g_ref: np.ndarray) -> tuple[np.ndarray, float]:
     """The arm's acceleration limits (rad/s²) at speeds psi_d for demands g_ref (n×3), and its
@@ -93,9 +91,10 @@ def plan_limited(problem: Problem) -> Plan:
         rows[0] = state[j]
         cur = state[j].tolist()
         aims = goal[:, j].tolist()
+        first = 1 if j == 0 else 0  # the arm follows speed and acceleration, not its angle
         i = 0
         while i < n - 1:
-            if all(abs(c - g) <= 1e-9 for c, g in zip(cur, aims[i], strict=True)):
+            if all(abs(c - g) <= 1e-9 for c, g in zip(cur[first:], aims[i][first:], strict=True)):
                 k = int(hard[np.searchsorted(hard, i)]) if hard.size and hard[-1] >= i else n - 1
                 if k > i:  # follow the target up to the next step it cannot take itself
                     rows[i + 1:k + 1] = goal[i + 1:k + 1, j]
@@ -111,7 +110,9 @@ def plan_limited(problem: Problem) -> Plan:
                 result = otg.update(inp, out)
             except (RuckigError, ValueError):  # ValueError: a result code the binding does not name
                 result = Result.Error
-            if result in _OK:
+            if result == Result.Finished:  # reached the target state within this step
+                cur = list(aim)
+            elif result == Result.Working:
                 cur = [out.new_position[0], out.new_velocity[0], out.new_acceleration[0]]
             else:
                 fallbacks += 1
@@ -123,8 +124,8 @@ def plan_limited(problem: Problem) -> Plan:
     if fallbacks:
         message += f"; {fallbacks} steps fell back to a bang step toward the target"
     flat = joints.reshape(n, 9)
-    if 0 not in free:  # a locked arm keeps its starting speed
-        flat[:, 0] = flat[0, 1] * (t - t[0])
+    # the arm's angle from its speed (trapezoids): only speed and acceleration were followed
+    flat[:, 0] = np.concatenate([[0.0], np.cumsum(0.5 * (flat[1:, 1] + flat[:-1, 1]) * np.diff(t))])
     plan = make_plan(t, flat, g_ref, m, "limited", None, {"arm_offset": problem.settings.arm_offset})
     extra = {"fallback_steps": fallbacks, "locked_joints": [j for j in range(3) if j not in free]}
     return with_report(plan, m, message, n - 1, time.perf_counter() - start, extra)
