@@ -1,7 +1,9 @@
 """The paper's last step (section 6): where the analytic motion exceeds a limit, the largest link
 accelerations the machine can achieve. Each joint follows the analytic target (position, rate,
 acceleration) under the machine's limits by ruckig's online trajectory generation, one output
-step at a time.
+step at a time. Wherever a joint is on its target and the target's next step keeps the limits,
+the joint simply follows the target; ruckig computes the steps where it does not (corners of the
+profile) until the joint is back on the target.
 
 Limits handed to ruckig, per output step:
 - roll and pitch: their angular-acceleration limits and angle ranges; no rate or jerk limit
