@@ -53,8 +53,15 @@ def _series(ax, t: np.ndarray, x: np.ndarray, low: float | None, high: float | N
     _broken(ax, t, x, low, high)
 
 
-def _title(fig: Figure, plan: Plan, what: str) -> None:
-    fig.suptitle(f"{what} ({plan.method})", fontsize=11)
+def _finish(fig: Figure, axes, title: str, legend: bool = True) -> Figure:  # noqa: ANN001
+    """Grid (and legend) on every axis, time on the bottom one, the title."""
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if legend:
+            ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title, fontsize=11)
+    return fig
 
 
 def arm_figure(plan: Plan, machine: Machine) -> Figure:
@@ -68,11 +75,7 @@ def arm_figure(plan: Plan, machine: Machine) -> Figure:
         ax.plot(plan.t, x, color="tab:blue", linewidth=1.2, label=col.replace("_", " "))
         _series(ax, plan.t, x, -lim, lim)
         ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[1].set_xlabel("t (s)")
-    _title(fig, plan, "Arm")
-    return fig
+    return _finish(fig, axes, f"Arm ({plan.method})")
 
 
 def g_figure(plan: Plan, machine: Machine) -> Figure:
@@ -90,12 +93,7 @@ def g_figure(plan: Plan, machine: Machine) -> Figure:
     axes[3].plot(plan.t, mag, color="tab:blue", linewidth=1.2, label="achieved")
     axes[3].axhline(1.0, label="1 g (|G| >= 1 always)", **LIMIT)
     axes[3].set_ylabel("|G| (g)")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[3].set_xlabel("t (s)")
-    _title(fig, plan, "G in the cabin frame")
-    return fig
+    return _finish(fig, axes, f"G in the cabin frame ({plan.method})")
 
 
 def gimbal_figure(plan: Plan, machine: Machine) -> Figure:
@@ -112,9 +110,7 @@ def gimbal_figure(plan: Plan, machine: Machine) -> Figure:
             ax.plot(plan.t, x, color="tab:blue", linewidth=1.1)
             _series(ax, plan.t, x, lo, hi)
             ax.set_ylabel(f"{joint.name} {unit}")
-            ax.grid(alpha=0.3)
-        axes[2, c].set_xlabel("t (s)")
-    _title(fig, plan, "Roll ring and pitch cabin")
+        _finish(fig, axes[:, c], f"Roll ring and pitch cabin ({plan.method})", legend=False)
     return fig
 
 
@@ -130,11 +126,7 @@ def compare_figure(plans: dict[str, Plan]) -> Figure:
             y = plan.g[:, i] if i < 3 else np.linalg.norm(plan.g, axis=1)
             ax.plot(plan.t, y, linewidth=1.1, label=name)
         ax.set_ylabel(f"{(*AXES, '|G|')[i]} (g)")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[3].set_xlabel("t (s)")
-    fig.suptitle("Planners compared", fontsize=11)
-    return fig
+    return _finish(fig, axes, "Planners compared")
 
 
 def timeline_figure(plan: Plan, verification: Verification) -> Figure:
@@ -156,7 +148,7 @@ def timeline_figure(plan: Plan, verification: Verification) -> Figure:
     ax.grid(axis="x", alpha=0.3)
     ax.legend(handles=[Patch(color="tab:orange", label="binding (within 1 %)"),
                        Patch(color="tab:red", label="violated")], loc="upper right", fontsize=8)
-    _title(fig, plan, "When limits bind or break")
+    fig.suptitle(f"When limits bind or break ({plan.method})", fontsize=11)
     return fig
 
 
