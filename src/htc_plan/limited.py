@@ -33,14 +33,12 @@ from .plan import Plan, make_plan
 from .problem import Problem
 
 
-def arm_limits(m: Machine, psi_d: np.ndarray, g_ref: np.ndarray) -> tuple[np.ndarray, float]:
-    """The arm's acceleration limits (rad/s²) at speeds psi_d for demands g_ref (n×3), and its
-    jerk limit (rad/s³)."""
+def arm_limits(m: Machine, g_ref: np.ndarray) -> tuple[np.ndarray, float]:
+    """The arm's onset-derived limits for demands g_ref (n×3): per sample the radial coefficient
+    c = L·g/(2·d) (rad²/s³), so that |ψ̈| <= min(arm limit, c/|ψ̇|), and the jerk limit (rad/s³)."""
     d, g = m.arm_length_m, m.gravity_m_per_s2
     dominant = np.array([a.max_onset for a in m.axes])[np.argmax(np.abs(g_ref), axis=1)]
-    speed = np.maximum(np.abs(psi_d), 1e-12)
-    acc = np.minimum(m.arm.max_acceleration, dominant * g / (2.0 * d * speed))
-    return acc, min(m.gx.max_onset, m.gz.max_onset) * g / d
+    return dominant * g / (2.0 * d), min(m.gx.max_onset, m.gz.max_onset) * g / d
 
 
 def plan_limited(problem: Problem) -> Plan:
@@ -70,9 +68,8 @@ def plan_limited(problem: Problem) -> Plan:
     joints = np.repeat(state[None], n, axis=0)  # a locked joint stays where it starts
     fallbacks = 0
     raw_acc = np.column_stack([target.column(c[2]) for c in cols])
-    dominant = np.array([a.max_onset for a in m.axes])[np.argmax(np.abs(g_ref), axis=1)]
-    radial = (dominant * m.gravity_m_per_s2 / (2.0 * m.arm_length_m)).tolist()
-    _, jerk = arm_limits(m, goal[:1, 0, 1], g_ref[:1])
+    radial_c, jerk = arm_limits(m, g_ref)
+    radial = radial_c.tolist()
     for j in free:
         lo, hi = _range(m, j)
         otg = Ruckig(1, dt)
@@ -84,7 +81,7 @@ def plan_limited(problem: Problem) -> Plan:
         # there the plan is the target and no trajectory needs computing.
         amax_on = np.full(n, acc_lim[j])
         if j == 0:
-            amax_on = np.minimum(amax_on, np.asarray(radial) / np.maximum(np.abs(goal[:, 0, 1]), 1e-12))
+            amax_on = np.minimum(amax_on, radial_c / np.maximum(np.abs(goal[:, 0, 1]), 1e-12))
         easy = np.abs(raw_acc[1:, j]) <= amax_on[:-1]
         if j == 0:
             easy &= np.abs(np.diff(goal[:, 0, 2])) <= jerk * dt
