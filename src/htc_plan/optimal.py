@@ -37,7 +37,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from . import shooting
+from . import ipm, shooting, spline_nlp
 from .analytic import pitch_angle, plan_analytic, roll_angle
 from .kinematics import arm_frame_g, cabin_g, steady_arm_speed
 from .limited import plan_limited
@@ -45,6 +45,7 @@ from .machine import Machine
 from .plan import Plan, SolverReport, make_plan
 from .problem import Problem
 from .shooting import NU, NX, jerk_bound, scales, step_matrices
+from .spline_nlp import NB
 from .verify import Verification, verify
 
 TIGHTEN_ROUNDS = 4
@@ -103,10 +104,12 @@ class _Iterations(ca.Callback):
 
 @dataclass(frozen=True)
 class _NLP:
-    solver: ca.Function
+    solver: ca.Function | spline_nlp.StageFunctions
     n_vars: int
     n_cons: int
     iterations: _Iterations | None = None
+    max_iter: int = 500  # of the banded solver (IPOPT and fatrop hold their own options)
+    tol: float = 1e-10
 
 
 def _pack_index(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -121,6 +124,9 @@ def _pack_index(n: int) -> tuple[np.ndarray, np.ndarray]:
 def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float,
            solver: str, max_iter: int, tol: float, time_limit: float | None, verbose: bool) -> _NLP:
     """The NLP solver for this structure (cached: the reference enters as a parameter)."""
+    if solver == "banded":
+        fns = spline_nlp.stage_functions(m, n, h, weights, reg)
+        return _NLP(fns, NB * n, spline_nlp.ROWS * n, max_iter=max_iter, tol=tol)
     pieces = shooting.build(m, n, h, weights, reg, solver)
     opts: dict[str, object] = {"print_time": False, "error_on_fail": False}
     limit = {"max_wall_time": time_limit} if time_limit else {}
@@ -260,7 +266,9 @@ class _Solution:
 
 def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u: np.ndarray,
            x0: np.ndarray, factor: np.ndarray, verbose: bool,
-           on_iteration: Callable[[int, float], None] | None = None) -> _Solution:
+           on_iteration: Callable[[int, float], None] | None = None, deadline: float = math.inf) -> _Solution:
+    if isinstance(nlp.solver, spline_nlp.StageFunctions):
+        return _solve_banded(nlp, m, grid, par, x, x0, factor, verbose, on_iteration, deadline)
     sc = scales(m)
     xi, ui = _pack_index(grid.n)
     w0 = np.empty(nlp.n_vars)
@@ -281,6 +289,24 @@ def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u:
     elapsed = time.perf_counter() - start
     w = np.asarray(res["x"]).ravel()
     return _Solution(w[xi] * sc.x, w[ui] * sc.u, float(res["f"]), dict(nlp.solver.stats()), elapsed)
+
+
+def _solve_banded(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray,
+                  x0: np.ndarray, factor: np.ndarray, verbose: bool,
+                  on_iteration: Callable[[int, float], None] | None, deadline: float) -> _Solution:
+    """The same NLP in spline coordinates (spline_nlp), by the banded interior-point method."""
+    start_x = x.copy()
+    start_x[0] = x0
+    c0 = spline_nlp.coefficients_from_states(m, start_x, grid.h)
+    lo, hi = spline_nlp.row_bounds(m, factor, MARGIN)
+    lo, hi = np.tile(lo, (grid.n, 1)), np.tile(hi, (grid.n, 1))
+    start = time.perf_counter()
+    res = ipm.solve(nlp.solver, spline_nlp.stage_parameters(par), c0.ravel(), lo, hi, max_iter=nlp.max_iter,
+                    tol=nlp.tol, deadline=deadline, on_iteration=on_iteration, verbose=verbose)
+    elapsed = time.perf_counter() - start
+    xs, us = spline_nlp.states_and_inputs(m, res.y.reshape(-1, NB), grid.h)
+    stats = {"success": res.success, "return_status": res.status, "iter_count": res.iterations}
+    return _Solution(xs, us, res.objective, stats, elapsed)
 
 
 @contextlib.contextmanager
@@ -399,8 +425,19 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
     first, (x_guess, u_guess) = _first_guess(problem, grid, warm_start)
     setup = time.perf_counter() - total
 
+    deadline = total + s.time_limit_s if s.time_limit_s else math.inf
+    fallbacks: list[str] = []
+
     def attempt(x: np.ndarray, u: np.ndarray, factor: np.ndarray) -> _Attempt:
-        sol = _solve(nlp, m, grid, par, x, u, x0, factor, verbose, on_iteration)
+        sol = _solve(nlp, m, grid, par, x, u, x0, factor, verbose, on_iteration, deadline)
+        status = str(sol.stats.get("return_status"))
+        if s.solver == "banded" and not sol.stats.get("success") and status != "Maximum_WallTime_Exceeded":
+            # The banded method has no feasibility restoration: hand what it could not solve to IPOPT.
+            backup = _build(m, grid.n, grid.h, tuple(s.weights), s.regularisation, "ipopt", s.max_iter, s.tol,
+                            s.time_limit_s, verbose)
+            again = _solve(backup, m, grid, par, x, u, x0, factor, verbose, on_iteration, deadline)
+            fallbacks.append(status)
+            sol = _Solution(again.x, again.u, again.objective, again.stats, sol.solve_s + again.solve_s)
         xs = rollout(x0, sol.u, grid.h)
         plan = make_plan(t_out, dense(grid, xs, sol.u, t_out), g_ref, m, "optimal")
         return _Attempt(sol, xs, plan, verify(plan, m))
@@ -409,7 +446,6 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
     tried = [first]
     best = attempt(x_guess, u_guess, factor)
     iterations, solve_s = _iters(best.sol), best.sol.solve_s
-    deadline = total + s.time_limit_s if s.time_limit_s else math.inf
     if (_settled_error(problem, best.plan) > 0.02 or not best.converged) and time.perf_counter() < deadline:
         second = "analytic" if first == "quasi-static" else "quasi-static"
         alt = attempt(*_guess(problem, grid, second), factor)
@@ -422,7 +458,8 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
         best = attempt(best.sol.x, best.sol.u, factor)
         iterations, solve_s, rounds = iterations + _iters(best.sol), solve_s + best.sol.solve_s, rounds + 1
     kept = _keep_warm_start(problem, grid, x0, u_guess, best, t_out, g_ref)
-    report = _report(best, nlp, iterations, setup, solve_s, rounds, tried, grid, factor, kept, s.time_limit_s)
+    report = _report(best, nlp, iterations, setup, solve_s, rounds, tried, grid, factor, kept, s.time_limit_s,
+                     fallbacks)
     settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": s.solver,
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
     chosen = kept.plan if kept is not None else best.plan
@@ -487,6 +524,8 @@ _FAILURES = {
     "Invalid_Number_Detected": "the solver did not converge: a NaN or inf came up in the problem's functions",
     "Infeasible_Problem_Detected": "the solver did not converge: it found no point that keeps every limit",
     "Restoration_Failed": "the solver did not converge: its feasibility restoration failed",
+    "Line_Search_Failed": "the solver did not converge: its line search found no acceptable step",
+    "Regularisation_Failed": "the solver did not converge: its Newton matrix could not be made positive definite",
 }
 
 
@@ -498,7 +537,7 @@ def _failure(status: str, limit_s: float | None) -> str:
 
 def _report(best: _Attempt, nlp: _NLP, iterations: int, setup_s: float, solve_s: float, rounds: int,
             tried: list[str], grid: Grid, factor: np.ndarray, kept: _Attempt | None,
-            limit_s: float | None) -> SolverReport:
+            limit_s: float | None, fallbacks: list[str]) -> SolverReport:
     sol, ver = best.sol, best.ver
     stats = sol.stats
     status = str(stats.get("return_status", "unknown"))
@@ -521,5 +560,5 @@ def _report(best: _Attempt, nlp: _NLP, iterations: int, setup_s: float, solve_s:
         setup_s=setup_s, solve_s=solve_s,
         extra={"nlp_variables": nlp.n_vars, "nlp_constraints": nlp.n_cons, "tighten_rounds": rounds,
                "guesses_tried": tried, "limit_factors": factor.round(6).tolist(), "intervals": grid.n,
-               "warm_start_kept": kept is not None},
+               "warm_start_kept": kept is not None, "fallbacks_to_ipopt": fallbacks},
     )

@@ -12,7 +12,7 @@ from .tomlread import Table, read_toml
 
 METHODS = ("analytic", "limited", "optimal")
 ARM_OFFSET_METHODS = ("reversal", "elliptic")
-SOLVERS = ("ipopt", "fatrop")
+SOLVERS = ("banded", "ipopt", "fatrop")
 WARM_STARTS = ("analytic", "limited", "quasi-static")
 
 
@@ -25,7 +25,7 @@ class PlannerSettings:
     control_dt_s: float = 0.05
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     regularisation: float = 1e-6
-    solver: str = "ipopt"
+    solver: str = "banded"
     warm_start: str = "analytic"
     max_iter: int = 500
     tol: float = 1e-10
