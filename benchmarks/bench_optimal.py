@@ -10,8 +10,12 @@ one run). Setup is NLP construction plus the warm start; solve is the solver's o
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import replace
 from datetime import date
@@ -87,6 +91,39 @@ def stretched(problem: Problem, factor: float) -> Problem:
     return replace(problem, demand=Demand(new_t, g))
 
 
+def cold_and_warm(repeats: int) -> None:
+    """The banded solver's stage functions: compiled on first use, then loaded from the cache;
+    without a C compiler, casadi's virtual machine. And the whole command line, process start
+    included."""
+    print("\nCompiled-code cache (banded):\n")
+    print("| profile | stage functions | total s |")
+    print("|---|---|---|")
+    for path in (PROFILES[0], PROFILES[2]):
+        p = load_problem(path)
+        with tempfile.TemporaryDirectory() as cache:
+            os.environ["HTC_PLAN_CACHE"] = cache
+            _, cold = timed(p, 1)
+            _, warm = timed(p, repeats)
+            os.environ["HTC_PLAN_NO_COMPILE"] = "1"
+            _, vm = timed(p, repeats)
+            del os.environ["HTC_PLAN_NO_COMPILE"], os.environ["HTC_PLAN_CACHE"]
+        print(f"| {p.name} | compiled now (empty cache) | {cold:.2f} |")
+        print(f"| {p.name} | compiled before (cache) | {warm:.2f} |")
+        print(f"| {p.name} | not compiled (HTC_PLAN_NO_COMPILE) | {vm:.2f} |")
+    print("\nThe command line, `htc-plan plan FILE --out DIR` (process start, imports, plan, report, files):\n")
+    print("| profile | wall s |")
+    print("|---|---|")
+    for path in (PROFILES[0], PROFILES[2]):
+        times = []
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as out:
+                start = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "htc_plan.cli", "plan", str(path), "--out", out],
+                               check=False, capture_output=True)
+                times.append(time.perf_counter() - start)
+        print(f"| {load_problem(path).name} | {statistics.median(times):.2f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -99,7 +136,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for path in PROFILES:
         problem = load_problem(path)
-        for solver in ("ipopt", "fatrop"):
+        for solver in ("banded", "ipopt", "fatrop"):
             p = problem.with_settings(method="optimal", solver=solver)
             n = round(p.demand.duration_s / p.settings.control_dt_s)
             if solver == "fatrop" and n > FATROP_MAX_INTERVALS:
@@ -108,7 +145,9 @@ def main() -> None:
             plan, wall = timed(p, args.repeats)
             print(row(p.name, solver, p, plan, wall))
 
-    print("\nWarm starts (ipopt):\n")
+    cold_and_warm(args.repeats)
+
+    print("\nWarm starts (banded, the default solver):\n")
     print("| profile | warm start | iterations | solve s | objective | max |G| err g | guesses tried |")
     print("|---|---|---|---|---|---|---|")
     for path in (PROFILES[0], HERE / "profiles" / "reclined-gx.toml"):
@@ -124,7 +163,7 @@ def main() -> None:
 
     if args.skip_scaling:
         return
-    print("\nGrowth with length (verification profile, holds stretched; ipopt):\n")
+    print("\nGrowth with length (verification profile, holds stretched; banded):\n")
     print("| duration s | intervals | total s | s per profile minute |")
     print("|---|---|---|---|")
     base = load_problem(PROFILES[0])

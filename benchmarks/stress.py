@@ -54,11 +54,16 @@ def main() -> None:
     for method in args.methods:
         planner = planners()[method]
         counts, reasons, times = collections.Counter(), collections.Counter(), []
+        handed_over = collections.Counter()
         for p in problems:
             start = time.perf_counter()
             plan = planner(p.with_settings(method=method), False)
             times.append(time.perf_counter() - start)
             ok = verify(plan, p.machine).ok
+            handed = (plan.solver.extra or {}).get("fallbacks_to_ipopt") or []
+            counts["handed"] += bool(handed)
+            for status in handed:
+                handed_over[status] += 1
             if plan.solver.success:
                 counts["success"] += 1
                 counts["broke"] += not ok
@@ -69,6 +74,9 @@ def main() -> None:
               f"{np.median(times):.3f} | {max(times):.2f} |")
         for reason, n in reasons.most_common(4):
             print(f"|  | | {n}: {reason} | | | |")
+        if counts["handed"]:
+            why = ", ".join(f"{n} {status}" for status, n in handed_over.most_common())
+            print(f"\n{method}: the banded solver handed {counts['handed']} demands to IPOPT ({why})\n")
 
 
 if __name__ == "__main__":

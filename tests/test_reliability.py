@@ -2,10 +2,11 @@
 
 import hashlib
 import json
+import os
+import re
 import signal
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -72,9 +73,12 @@ def test_interrupted_run_leaves_the_earlier_output(tmp_path):
     assert subprocess.run([*first, "--out", str(tmp_path)], capture_output=True).returncode in (0, 1)
     before = digest(tmp_path)
     profile = ROOT / "benchmarks" / "profiles" / "ten-minute-sequence.toml"
-    long_run = [*cli, str(profile), "--out", str(tmp_path)]
-    proc = subprocess.Popen(long_run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # into the solve (setup takes about 2 s; an earlier interrupt ends the same way)
+    long_run = [*cli, str(profile), "--out", str(tmp_path), "--verbose"]
+    proc = subprocess.Popen(long_run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    for line in proc.stdout:  # the solver's iteration lines: interrupt in the middle of the solve
+        if re.match(r"\s*2\s+f ", line):
+            break
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "interrupted" in err

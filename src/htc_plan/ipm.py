@@ -27,7 +27,11 @@ ARMIJO = 1e-4
 GAMMA_THETA, GAMMA_F = 1e-5, 1e-8  # filter margins (IPOPT's defaults)
 MAX_BACKTRACKS = 30
 SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
-DELTA_MIN, DELTA_MAX = 1e-8, 1e6  # Hessian regularisation
+DELTA_MIN, DELTA_MAX = 1e-8, 1e20 # Hessian regularisation
+KAPPA_SIGMA = 1e10
+DIVERGING = 1e12  # a barrier parameter or a scaled variable beyond this ends the solve
+SIGMA_INFEASIBLE, INFEASIBLE = 0.1, 1e-3  # least centring while some scaled residual exceeds INFEASIBLE
+STEP_MAX, STEP_TRIES, DELTA_STEP = 2.0, 8, 1e-4  # longest step (scaled variables) before regularising
 
 
 @dataclass(frozen=True)
@@ -120,23 +124,23 @@ def _free_band(ab: np.ndarray, n_fixed: int) -> np.ndarray:
     return out
 
 
-def _factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, float]:
-    """Banded Cholesky of ab + δ·I with the smallest δ of IPOPT's sequence that works."""
-    delta = 0.0
+def _factorise(ab: np.ndarray, delta_last: float, floor: float = 0.0) -> tuple[np.ndarray | None, float]:
+    """Banded Cholesky of ab + δ·I with the smallest δ >= floor of IPOPT's sequence that works."""
+    delta = floor
     while delta <= DELTA_MAX:
         band = ab.copy()
         band[-1] += delta
         try:
             return cholesky_banded(band, lower=False, check_finite=False), delta
         except LinAlgError:
-            delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
+            delta = max(DELTA_MIN, delta_last / 3, floor) if delta == 0.0 else delta * 10
     return None, delta
 
 
-def _to_boundary(v: np.ndarray, dv: np.ndarray, mask: np.ndarray, tau: float) -> float:
-    """Largest step in (0, 1] keeping v + α·dv >= (1 − τ)·v where mask holds."""
-    neg = mask & (dv < 0)
-    return float(min(1.0, np.min(-tau * v[neg] / dv[neg]))) if neg.any() else 1.0
+def _to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
+    """Largest step in (0, 1] keeping v + α·dv >= (1 − τ)·v (entries without a bound have dv = 0)."""
+    ratio = float(np.divide(dv, v, out=np.zeros_like(dv), where=v != 0).min())
+    return min(1.0, -tau / ratio) if ratio < 0 else 1.0
 
 
 class _Newton:
@@ -164,10 +168,9 @@ class _Newton:
 
     def max_steps(self, st: _Point, tau: float) -> tuple[float, float]:
         """Fraction-to-boundary step lengths of the primal (slacks) and dual (multipliers) parts."""
-        lay, pt = self.lay, self.pt
-        ap = min(_to_boundary(pt.s_l, st.s_l, lay.has_l, tau), _to_boundary(pt.s_u, st.s_u, lay.has_u, tau))
-        ad = min(_to_boundary(pt.lam_l, st.lam_l, lay.has_l, tau),
-                 _to_boundary(pt.lam_u, st.lam_u, lay.has_u, tau))
+        pt = self.pt
+        ap = min(_to_boundary(pt.s_l, st.s_l, tau), _to_boundary(pt.s_u, st.s_u, tau))
+        ad = min(_to_boundary(pt.lam_l, st.lam_l, tau), _to_boundary(pt.lam_u, st.lam_u, tau))
         return ap, ad
 
 
@@ -188,36 +191,74 @@ def _start(fns: StageFunctions, lay: _Layout, par: np.ndarray, y0: np.ndarray, m
     return _Point(y0.copy(), s_l, s_u, np.where(lay.has_l, mu0 / s_l, 0.0), np.where(lay.has_u, mu0 / s_u, 0.0))
 
 
+def _safeguarded(lay: _Layout, pt: _Point, mu: float) -> _Point:
+    """IPOPT's safeguard: multipliers within [μ/(κ·s), κ·μ/s] so that Σ = λ/s stays near μ/s²."""
+    def clip(lam: np.ndarray, s: np.ndarray, has: np.ndarray) -> np.ndarray:
+        return np.where(has, np.clip(lam, mu / (KAPPA_SIGMA * s), KAPPA_SIGMA * mu / s), 0.0)
+
+    return _Point(pt.y, pt.s_l, pt.s_u, clip(pt.lam_l, pt.s_l, lay.has_l), clip(pt.lam_u, pt.s_u, lay.has_u))
+
+
+def _barrier(lay: _Layout, f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float) -> float:
+    """The barrier objective f − μ·Σ log s over the bounds that exist."""
+    return f - mu * float(np.log(s_l[lay.has_l]).sum() + np.log(s_u[lay.has_u]).sum())
+
+
 class _Filter:
-    """IPOPT's filter line search on (θ = ‖r_p‖₁, f), for a free barrier parameter."""
+    """IPOPT's filter line search on (θ = ‖r_p‖₁, barrier objective φ_μ); its entries hold for one
+    barrier parameter and are dropped when it changes."""
 
     def __init__(self) -> None:
         self.entries: list[tuple[float, float]] = []
+        self.mu = math.nan
         self.theta_max: float | None = None
 
     def search(self, fns: StageFunctions, lay: _Layout, par: np.ndarray, nt: _Newton, st: _Point,
-               alpha: float) -> float | None:
+               alpha: float, mu: float) -> float | None:
         """The accepted primal step length along st from at most alpha, or None."""
-        pt, f0 = nt.pt, nt.ev.f
+        pt = nt.pt
+        if mu != self.mu:
+            self.entries, self.mu = [], mu
+        phi0 = _barrier(lay, nt.ev.f, pt.s_l, pt.s_u, mu)
         theta0 = float(np.abs(nt.r_l).sum() + np.abs(nt.r_u).sum())
         if self.theta_max is None:
             self.theta_max = 1e4 * max(1.0, theta0)
-        slope = float(np.dot(lay.scatter(nt.ev.grad), st.y))
+        slope = float(np.dot(lay.scatter(nt.ev.grad), st.y)) - mu * float(
+            (st.s_l[lay.has_l] / pt.s_l[lay.has_l]).sum() + (st.s_u[lay.has_u] / pt.s_u[lay.has_u]).sum())
         for _ in range(MAX_BACKTRACKS):
+            s_l, s_u = pt.s_l + alpha * st.s_l, pt.s_u + alpha * st.s_u
             cost, d = fns.trial((pt.y + alpha * st.y)[lay.idx], par)
-            f_t = float(cost.sum())
-            r_l, r_u = lay.violation(d, pt.s_l + alpha * st.s_l, pt.s_u + alpha * st.s_u)
-            theta_t = float(np.abs(r_l).sum() + np.abs(r_u).sum())
-            if (math.isfinite(f_t) and math.isfinite(theta_t) and theta_t <= self.theta_max
-                    and all(theta_t < (1 - GAMMA_THETA) * th or f_t < fv - GAMMA_F * th for th, fv in self.entries)):
-                f_type = slope < 0 and alpha * (-slope) ** 2.3 > theta0 ** 1.1
-                if f_type and f_t <= f0 + ARMIJO * alpha * slope:
+            phi = _barrier(lay, float(cost.sum()), s_l, s_u, mu)
+            r_l, r_u = lay.violation(d, s_l, s_u)
+            theta = float(np.abs(r_l).sum() + np.abs(r_u).sum())
+            if (math.isfinite(phi) and math.isfinite(theta) and theta <= self.theta_max
+                    and all(theta < th or phi < ph for th, ph in self.entries)):
+                f_type = slope < 0 and (theta0 == 0 or math.log(alpha) + 2.3 * math.log(-slope)
+                                        > 1.1 * math.log(theta0))  # α·(−slope)^2.3 > θ^1.1
+                if f_type and phi <= phi0 + ARMIJO * alpha * slope:
                     return alpha
-                if not f_type and (theta_t <= (1 - GAMMA_THETA) * theta0 or f_t <= f0 - GAMMA_F * theta0):
-                    self.entries.append(((1 - GAMMA_THETA) * theta0, f0 - GAMMA_F * theta0))
+                if not f_type and (theta <= (1 - GAMMA_THETA) * theta0 or phi <= phi0 - GAMMA_F * theta0):
+                    self.entries.append(((1 - GAMMA_THETA) * theta0, phi0 - GAMMA_F * theta0))
                     return alpha
             alpha *= 0.5
         return None
+
+
+def _predictor_corrector(nt: _Newton, lay: _Layout, pt: _Point, m: int, mu: float, tol: float,
+                         infeasible: bool) -> tuple[_Point, float, float, float]:
+    """Mehrotra's step: the affine-scaling predictor sets the centring of the corrector (at least
+    SIGMA_INFEASIBLE while the constraints are violated, so slacks do not reach their bounds
+    before the constraints hold). Returns the step, its barrier target and its primal and dual
+    fraction-to-boundary lengths."""
+    sl, su = pt.s_l * pt.lam_l, pt.s_u * pt.lam_u
+    aff = nt.step(sl, su)
+    ap, ad = nt.max_steps(aff, 1.0)
+    mu_aff = float(_complementarity(lay, pt.moved(aff, ap, ad)).sum()) / max(m, 1)
+    sigma = max(min(1.0, (mu_aff / mu) ** 3) if mu > 0 else 0.0, SIGMA_INFEASIBLE if infeasible else 0.0)
+    target = max(sigma * mu, tol / 10)
+    st = nt.step(sl + aff.s_l * aff.lam_l - target, su + aff.s_u * aff.lam_u - target)
+    ap, ad = nt.max_steps(st, max(TAU_MIN, 1.0 - mu))
+    return st, target, ap, ad
 
 
 def solve(fns: StageFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -243,6 +284,9 @@ def solve(fns: StageFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, 
         if not all(map(math.isfinite, (ev.f, p_inf, d_inf, c_inf))):
             status = "Invalid_Number_Detected"
             break
+        if mu > DIVERGING or np.abs(pt.y).max() > DIVERGING:
+            status = "Diverging_Iterates"
+            break
         if verbose:
             print(f"{it:4d}  f {ev.f:.8e}  pr {p_inf:.2e}  du {d_inf:.2e}  mu {mu:.2e}  δ {delta:.1e}")
         if on_iteration is not None:
@@ -257,25 +301,26 @@ def solve(fns: StageFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, 
             break
         sig = np.where(lay.has_l, pt.lam_l / pt.s_l, 0.0) + np.where(lay.has_u, pt.lam_u / pt.s_u, 0.0)
         blocks = ev.hess + np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * sig[:, :, None])
-        chol, delta = _factorise(_free_band(_banded(lay.n_full, blocks), lay.n_fixed), delta)
+        ab = _free_band(_banded(lay.n_full, blocks), lay.n_fixed)
+        floor = 0.0
+        for _ in range(STEP_TRIES):  # a step far beyond the scaled unit: regularise towards gradient steps
+            chol, delta = _factorise(ab, delta, floor)
+            if chol is None:
+                break
+            nt = _Newton(lay, ev, pt, chol)
+            st, target, ap, ad = _predictor_corrector(nt, lay, pt, comp.size, mu, tol, p_inf > INFEASIBLE)
+            if np.abs(st.y).max() <= STEP_MAX:
+                break
+            floor = max(10 * delta, DELTA_STEP)
         if chol is None:
             status = "Regularisation_Failed"
             break
-        nt = _Newton(lay, ev, pt, chol)
-        # Predictor (affine scaling), then the corrector with Mehrotra's centring.
-        sl, su = pt.s_l * pt.lam_l, pt.s_u * pt.lam_u
-        aff = nt.step(sl, su)
-        ap, ad = nt.max_steps(aff, 1.0)
-        mu_aff = float(_complementarity(lay, pt.moved(aff, ap, ad)).sum()) / max(comp.size, 1)
-        target = max(min(1.0, (mu_aff / mu) ** 3) * mu if mu > 0 else 0.0, tol / 10)
-        st = nt.step(sl + aff.s_l * aff.lam_l - target, su + aff.s_u * aff.lam_u - target)
-        ap, ad = nt.max_steps(st, max(TAU_MIN, 1.0 - mu))
-        alpha = filt.search(fns, lay, par, nt, st, ap)
+        alpha = filt.search(fns, lay, par, nt, st, ap, target)
         if alpha is None:
             status = "Line_Search_Failed"
             break
         if verbose:
             print(f"      step {alpha:.2e} of {ap:.2e}, dual {ad:.2e}, barrier target {target:.1e}")
-        pt = pt.moved(st, alpha, ad)
+        pt = _safeguarded(lay, pt.moved(st, alpha, ad), target)
         ev = _Eval(fns, lay, par, pt)
     return IpmResult(pt.y, status == "Solve_Succeeded", status, it, ev.f, p_inf, d_inf, c_inf)

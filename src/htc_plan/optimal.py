@@ -297,7 +297,7 @@ def _solve_banded(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndar
     """The same NLP in spline coordinates (spline_nlp), by the banded interior-point method."""
     start_x = x.copy()
     start_x[0] = x0
-    c0 = spline_nlp.coefficients_from_states(m, start_x, grid.h)
+    c0 = spline_nlp.tracked_coefficients(m, start_x, grid.h)
     lo, hi = spline_nlp.row_bounds(m, factor, MARGIN)
     lo, hi = np.tile(lo, (grid.n, 1)), np.tile(hi, (grid.n, 1))
     start = time.perf_counter()
@@ -525,6 +525,7 @@ _FAILURES = {
     "Infeasible_Problem_Detected": "the solver did not converge: it found no point that keeps every limit",
     "Restoration_Failed": "the solver did not converge: its feasibility restoration failed",
     "Line_Search_Failed": "the solver did not converge: its line search found no acceptable step",
+    "Diverging_Iterates": "the solver did not converge: its iterates diverged",
     "Regularisation_Failed": "the solver did not converge: its Newton matrix could not be made positive definite",
 }
 

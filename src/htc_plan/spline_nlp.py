@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled
 from .kinematics import cabin_g, cabin_g_rate
 from .machine import Machine
 from .shooting import NX, jerk_bound, scales
@@ -51,25 +52,36 @@ def _window_states(zc: ca.SX, h: float) -> tuple[ca.SX, ca.SX, ca.SX]:
 
 
 class Buffered:
-    """A mapped casadi function evaluated in place on numpy arrays (no conversions): inputs and
-    outputs are (N, size) arrays, row k holding interval k's values."""
+    """A casadi function of one interval evaluated over N intervals in place on numpy arrays (no
+    conversions): inputs and outputs are (N, size) arrays, row k holding interval k's values.
+    Mapped in chunks of CHUNK intervals, since building a map costs more than linearly in its width."""
+
+    CHUNK = 500
 
     def __init__(self, fn: ca.Function, n: int) -> None:
-        mapped = fn.map(n)
-        self._buffer, self._evaluate = mapped.buffer()
         self.inputs = [np.zeros((n, fn.nnz_in(i))) for i in range(fn.n_in())]
         self.outputs = [np.zeros((n, fn.nnz_out(i))) for i in range(fn.n_out())]
-        for i, a in enumerate(self.inputs):
-            self._buffer.set_arg(i, memoryview(a.reshape(-1)))
-        for i, a in enumerate(self.outputs):
-            self._buffer.set_res(i, memoryview(a.reshape(-1)))
+        maps: dict[int, ca.Function] = {}
+        self._calls = []
+        for start in range(0, n, self.CHUNK):
+            stop = min(n, start + self.CHUNK)
+            width = stop - start
+            if width not in maps:
+                maps[width] = fn.map(width)
+            buffer, evaluate = maps[width].buffer()
+            for i, a in enumerate(self.inputs):
+                buffer.set_arg(i, memoryview(a[start:stop].reshape(-1)))
+            for i, a in enumerate(self.outputs):
+                buffer.set_res(i, memoryview(a[start:stop].reshape(-1)))
+            self._calls.append((buffer, evaluate))
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         for dst, src in zip(self.inputs, args, strict=True):
             dst[...] = src
-        self._evaluate()
-        if self._buffer.ret() != 0:
-            raise FloatingPointError("stage function evaluation failed")
+        for buffer, evaluate in self._calls:
+            evaluate()
+            if buffer.ret() != 0:
+                raise FloatingPointError("stage function evaluation failed")
         return [a.copy() for a in self.outputs]
 
 
@@ -86,7 +98,15 @@ class StageFunctions:
 
 def stage_functions(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float
                     ) -> StageFunctions:
-    """The cost, limits and derivatives of one interval, evaluated over n intervals."""
+    """The cost, limits and derivatives of one interval, evaluated over n intervals, as compiled
+    code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise."""
+    full, trial = stage_casadi(m, h, weights, reg)
+    return StageFunctions(Buffered(compiled(full), n), Buffered(compiled(trial), n))
+
+
+def stage_casadi(m: Machine, h: float, weights: tuple[float, float, float], reg: float
+                 ) -> tuple[ca.Function, ca.Function]:
+    """full(z, p, y) and trial(z, p) of one interval as casadi SX functions."""
     d, g = m.arm_length_m, m.gravity_m_per_s2
     sc = scales(m)
     cs = coefficient_scale(m)
@@ -111,7 +131,7 @@ def stage_functions(m: Machine, n: int, h: float, weights: tuple[float, float, f
     full = ca.Function("stage_full", [z, p, y], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
                                                  ca.vec(ca.densify(hess))])
     trial = ca.Function("stage_trial", [z, p], [cost, rows])
-    return StageFunctions(Buffered(full, n), Buffered(trial, n))
+    return full, trial
 
 
 def row_bounds(m: Machine, factor: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
@@ -167,3 +187,38 @@ def states_and_inputs(m: Machine, c: np.ndarray, h: float) -> tuple[np.ndarray, 
     x[:, [0, 2, 4]], x[:, [1, 3, 5]] = v, r
     u = (cc[:-2] - 2 * cc[1:-1] + cc[2:]) / h**2
     return x, u
+
+
+TRACK_TIME_S = 0.2  # time constant of the warm start's tracking of its guess
+TRACK_SHARE = 0.95  # share of each joint limit the tracking may use
+
+
+def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
+    """Scaled coefficients (N+2, 3) of splines that follow node states x (N+1, 6) from x[0], with
+    values clipped into the joint ranges and inputs and rates inside the joint limits: a critically
+    damped tracker per joint (time constant TRACK_TIME_S), its input clipped to TRACK_SHARE of the
+    limits. A warm start whose linear limit rows hold strictly, which an interior-point method
+    needs: a guess that breaks them (the analytic plan's corner accelerations) leaves slacks at
+    their bounds with the rows still broken."""
+    kp, kd = 1.0 / TRACK_TIME_S**2, 2.0 / TRACK_TIME_S
+    umax = TRACK_SHARE * np.array([jerk_bound(m), m.roll.max_acceleration, m.pitch.max_acceleration])
+    rmax = TRACK_SHARE * np.array([m.arm.max_acceleration, np.inf, np.inf])
+    vmax = m.arm.max_speed if m.arm.max_speed is not None else np.inf
+    ranges = [(-vmax, vmax)] + [(j.min_angle, j.max_angle) if j.min_angle is not None and j.max_angle is not None
+                                else (-np.inf, np.inf) for j in (m.roll, m.pitch)]
+    n = len(x) - 1
+    c = np.empty((n + 2, NB))
+    for j, (pcol, rcol) in enumerate(((0, 1), (2, 3), (4, 5))):
+        low, high = (TRACK_SHARE * b for b in ranges[j])
+        ref_p, ref_r = np.clip(x[:, pcol], low, high).tolist(), x[:, rcol].tolist()
+        p, r = ref_p[0], ref_r[0]
+        um, rm = float(umax[j]), float(rmax[j])
+        col = [p - r * h / 2, p + r * h / 2]
+        for k in range(n):
+            acc = (ref_r[k + 1] - ref_r[k]) / h
+            u = acc + kp * (ref_p[k] - p) + kd * (ref_r[k] - r)
+            u = min(um, (rm - r) / h, max(-um, (-rm - r) / h, u))
+            col.append(2 * col[-1] - col[-2] + h * h * u)
+            p, r = p + h * r + h * h * u / 2, r + h * u
+        c[:, j] = col
+    return c / coefficient_scale(m)
