@@ -19,6 +19,10 @@ full control authority it costs as much as a 1e-3 g error, far below what it cou
 The onset rate G' involves the jerk since G depends on ψ̈ (model.md). Every variable is scaled by
 its machine limit inside; users see SI units only. No square roots appear, so all derivatives
 exist at zero speed.
+
+Solvers: "banded" (default) solves this NLP in spline coordinates, where the shooting equations
+hold identically (spline_nlp), by a banded interior-point method (ipm), and hands to IPOPT what
+it cannot solve; "ipopt" and "fatrop" solve the multiple-shooting form itself (shooting).
 """
 
 from __future__ import annotations

@@ -1,0 +1,66 @@
+"""Compiled stage functions: cached by structure, equal to casadi's own evaluation, optional."""
+
+import shutil
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from htc_plan import compiled, spline_nlp
+from htc_plan.machine import default_machine
+
+needs_cc = pytest.mark.skipif(compiled._compiler() is None, reason="no C compiler")
+
+
+def stage():
+    return spline_nlp.stage_casadi(default_machine(), 0.05, (1.0, 1.0, 1.0), 1e-6)[0]
+
+
+@needs_cc
+def test_compiled_once_then_loaded_and_equal(tmp_path, monkeypatch):
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    fn = stage()
+    fast = compiled.compiled(fn)
+    libs = list(tmp_path.glob("*.so"))
+    assert len(libs) == 1 and fast.is_a("External")
+    again = compiled.compiled(fn)  # the same structure: the same library, not rebuilt
+    assert list(tmp_path.glob("*.so")) == libs and again.is_a("External")
+    rng = np.random.default_rng(2)
+    args = [rng.normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
+    for a, b in zip(fn(*args), fast(*args), strict=True):
+        assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
+    other = spline_nlp.stage_casadi(default_machine(), 0.04, (1.0, 1.0, 1.0), 1e-6)[0]
+    compiled.compiled(other)  # another grid step is another structure
+    assert len(list(tmp_path.glob("*.so"))) == 2
+
+
+def test_without_a_compiler_casadi_evaluates(tmp_path, monkeypatch):
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "no-such-compiler")
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    fn = stage()
+    assert compiled.compiled(fn) is fn and not list(tmp_path.iterdir())
+    monkeypatch.undo()
+    monkeypatch.setenv("HTC_PLAN_NO_COMPILE", "1")
+    assert compiled.compiled(fn) is fn
+
+
+@needs_cc
+def test_a_broken_compiler_falls_back(tmp_path, monkeypatch):
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "FLAGS", ["--no-such-flag"])
+    fn = stage()
+    assert compiled.compiled(fn) is fn
+    assert not list(tmp_path.glob("*.so"))
+
+
+def test_buffered_evaluation_equals_mapped_casadi():
+    """Stage functions over many intervals, evaluated in place in chunks, equal casadi's map."""
+    fn = stage()
+    n = spline_nlp.Buffered.CHUNK * 2 + 7
+    rng = np.random.default_rng(4)
+    args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in())]
+    got = spline_nlp.Buffered(fn, n)(*args)
+    want = fn.map(n)(*[a.T for a in args])
+    for g, w in zip(got, want, strict=True):
+        assert np.allclose(g, np.array(ca.densify(w)).T, atol=1e-12)
