@@ -13,7 +13,7 @@ needs_cc = pytest.mark.skipif(compiled._compiler() is None, reason="no C compile
 
 
 def stage():
-    return spline_nlp.stage_casadi(default_machine(), 0.05, (1.0, 1.0, 1.0), 1e-6)[0]
+    return spline_nlp.stage_casadi()[0]
 
 
 @needs_cc
@@ -29,9 +29,8 @@ def test_compiled_once_then_loaded_and_equal(tmp_path, monkeypatch):
     args = [rng.normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
     for a, b in zip(fn(*args), fast(*args), strict=True):
         assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
-    other = spline_nlp.stage_casadi(default_machine(), 0.04, (1.0, 1.0, 1.0), 1e-6)[0]
-    compiled.compiled(other)  # another grid step is another structure
-    assert len(list(tmp_path.glob("*.so"))) == 2
+    spline_nlp.stage_functions(default_machine(), 10, 0.0371, (1.0, 2.0, 3.0), 1e-5)
+    assert len(list(tmp_path.glob("*.so"))) == 2  # full and trial: machine, grid and weights are data
 
 
 def test_without_a_compiler_casadi_evaluates(tmp_path, monkeypatch):
@@ -59,8 +58,9 @@ def test_buffered_evaluation_equals_mapped_casadi():
     fn = stage()
     n = spline_nlp.Buffered.CHUNK * 2 + 7
     rng = np.random.default_rng(4)
-    args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in())]
-    got = spline_nlp.Buffered(fn, n)(*args)
-    want = fn.map(n)(*[a.T for a in args])
+    args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in() - 1)]
+    k = spline_nlp.constants(default_machine(), 0.05, (1.0, 2.0, 0.5), 1e-6)
+    got = spline_nlp.Buffered(fn, n, [k])(*args)
+    want = fn.map(n)(*[a.T for a in args], np.tile(k[:, None], (1, n)))
     for g, w in zip(got, want, strict=True):
         assert np.allclose(g, np.array(ca.densify(w)).T, atol=1e-12)

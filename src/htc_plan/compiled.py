@@ -1,8 +1,8 @@
-"""casadi functions as compiled C, built once per structure and kept in a cache directory.
+"""casadi functions as compiled C, built once and kept in a cache directory.
 
-The C source casadi generates for a function names everything it depends on (machine constants,
-grid step, weights are literals in it), so its hash is the cache key: the same problem structure
-loads the library built before. Where no C compiler works, or HTC_PLAN_NO_COMPILE is set, the
+The hash of the C source casadi generates for a function (with the compiler, its flags, the
+platform and casadi's version) is the cache key: the same function loads the library built
+before, and a changed one is built anew beside it. Where no C compiler works, or HTC_PLAN_NO_COMPILE is set, the
 function is returned as it is and casadi's virtual machine evaluates it (slower, same values).
 """
 

@@ -53,13 +53,16 @@ def _window_states(zc: ca.SX, h: float) -> tuple[ca.SX, ca.SX, ca.SX]:
 
 class Buffered:
     """A casadi function of one interval evaluated over N intervals in place on numpy arrays (no
-    conversions): inputs and outputs are (N, size) arrays, row k holding interval k's values.
+    conversions): inputs and outputs are (N, size) arrays, row k holding interval k's values;
+    trailing inputs given as constants are set once for every interval.
     Mapped in chunks of CHUNK intervals, since building a map costs more than linearly in its width."""
 
     CHUNK = 500
 
-    def __init__(self, fn: ca.Function, n: int) -> None:
+    def __init__(self, fn: ca.Function, n: int, constants: list[np.ndarray] | None = None) -> None:
         self.inputs = [np.zeros((n, fn.nnz_in(i))) for i in range(fn.n_in())]
+        for dst, value in zip(self.inputs[len(self.inputs) - len(constants or []):], constants or [], strict=True):
+            dst[...] = value  # the trailing inputs, the same for every interval, set once
         self.outputs = [np.zeros((n, fn.nnz_out(i))) for i in range(fn.n_out())]
         maps: dict[int, ca.Function] = {}
         self._calls = []
@@ -76,7 +79,7 @@ class Buffered:
             self._calls.append((buffer, evaluate))
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
-        for dst, src in zip(self.inputs, args, strict=True):
+        for dst, src in zip(self.inputs, args, strict=False):  # the leading inputs; constants stay
             dst[...] = src
         for buffer, evaluate in self._calls:
             evaluate()
@@ -99,38 +102,49 @@ class StageFunctions:
 def stage_functions(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float
                     ) -> StageFunctions:
     """The cost, limits and derivatives of one interval, evaluated over n intervals, as compiled
-    code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise."""
-    full, trial = stage_casadi(m, h, weights, reg)
-    return StageFunctions(Buffered(compiled(full), n), Buffered(compiled(trial), n))
+    code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise. The
+    machine, grid step, weights and regularisation enter as data (constants), so one compiled
+    library serves every problem."""
+    full, trial = stage_casadi()
+    k = constants(m, h, weights, reg)
+    return StageFunctions(Buffered(compiled(full), n, [k]), Buffered(compiled(trial), n, [k]))
 
 
-def stage_casadi(m: Machine, h: float, weights: tuple[float, float, float], reg: float
-                 ) -> tuple[ca.Function, ca.Function]:
-    """full(z, p, y) and trial(z, p) of one interval as casadi SX functions."""
-    d, g = m.arm_length_m, m.gravity_m_per_s2
+def constants(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> np.ndarray:
+    """The data of the stage functions: h (s), weights, regularisation, arm length (m), gravity
+    (m/s²), onset limits (g/s), state and input scales."""
     sc = scales(m)
-    cs = coefficient_scale(m)
-    onset = np.array([ax.max_onset for ax in m.axes])
-    w = ca.DM(list(weights))
+    onset = [ax.max_onset for ax in m.axes]
+    return np.concatenate([[h], weights, [reg, m.arm_length_m, m.gravity_m_per_s2], onset, sc.x, sc.u])
+
+
+NCONST = 19
+
+
+def stage_casadi() -> tuple[ca.Function, ca.Function]:
+    """full(z, p, y, k) and trial(z, p, k) of one interval as casadi SX functions, k = constants()."""
+    k = ca.SX.sym("k", NCONST)
+    h, w, reg, d, g, onset, sx, su = k[0], k[1:4], k[4], k[5], k[6], k[7:10], k[10:16], k[16:19]
     z = ca.SX.sym("z", WINDOW)
     p = ca.SX.sym("p", NPAR)
-    x0, x1, u = _window_states(z * ca.DM(np.tile(cs, 3)), h)
+    cs = ca.vertcat(sx[0], sx[2], sx[4])
+    x0, x1, u = _window_states(z * ca.repmat(cs, 3, 1), h)
     g0 = ca.vertcat(*cabin_g(x0[0], x0[1], x0[2], x0[4], d, g))
     g1 = ca.vertcat(*cabin_g(x1[0], x1[1], x1[2], x1[4], d, g))
     rate0 = ca.vertcat(*cabin_g_rate(x0[0], x0[1], u[0], x0[2], x0[3], x0[4], x0[5], d, g))
     rate1 = ca.vertcat(*cabin_g_rate(x1[0], x1[1], u[0], x1[2], x1[3], x1[4], x1[5], d, g))
     e0, e1 = g0 - p[0:3], g1 - p[3:6]
-    v = u / ca.DM(sc.u)
+    v = u / su
     cost = p[6] * ca.dot(w, e0 * e0) + p[7] * ca.dot(w, e1 * e1) + reg * h * ca.dot(v, v)
-    nodes = ca.vertcat(x1[0] / sc.x[0], x1[1] / sc.x[1], x1[2], x1[4])
+    nodes = ca.vertcat(x1[0] / sx[0], x1[1] / sx[1], x1[2], x1[4])
     rows = ca.vertcat(rate0 / onset, rate1 / onset, g1, nodes, v)
     y = ca.SX.sym("y", ROWS)
     lag = cost + ca.dot(y, rows)
     jac = ca.jacobian(rows, z)
     hess = ca.hessian(lag, z)[0]
-    full = ca.Function("stage_full", [z, p, y], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
-                                                 ca.vec(ca.densify(hess))])
-    trial = ca.Function("stage_trial", [z, p], [cost, rows])
+    full = ca.Function("stage_full", [z, p, y, k], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
+                                                    ca.vec(ca.densify(hess))])
+    trial = ca.Function("stage_trial", [z, p, k], [cost, rows])
     return full, trial
 
 
