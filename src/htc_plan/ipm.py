@@ -146,10 +146,11 @@ def _to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
 class _Newton:
     """The condensed Newton system at one point, solved for any complementarity target."""
 
-    def __init__(self, lay: _Layout, ev: _Eval, pt: _Point, chol: np.ndarray) -> None:
+    def __init__(self, lay: _Layout, ev: _Eval, pt: _Point, chol: np.ndarray,
+                 residuals: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+        """residuals: the violations r_l, r_u (lay.violation) and the dual residual at pt."""
         self.lay, self.ev, self.pt, self.chol = lay, ev, pt, chol
-        self.r_l, self.r_u = lay.violation(ev.d, pt.s_l, pt.s_u)
-        self.r_d = dual_residual(lay, ev, pt)
+        self.r_l, self.r_u, self.r_d = residuals
 
     def step(self, rc_l: np.ndarray, rc_u: np.ndarray) -> _Point:
         """The step for complementarity residuals rc (s·λ − target) on each side."""
@@ -244,12 +245,13 @@ class _Filter:
         return None
 
 
-def _predictor_corrector(nt: _Newton, lay: _Layout, pt: _Point, m: int, mu: float, tol: float,
-                         infeasible: bool) -> tuple[_Point, float, float, float]:
+def _predictor_corrector(nt: _Newton, m: int, mu: float, tol: float, infeasible: bool
+                         ) -> tuple[_Point, float, float, float]:
     """Mehrotra's step: the affine-scaling predictor sets the centring of the corrector (at least
     SIGMA_INFEASIBLE while the constraints are violated, so slacks do not reach their bounds
     before the constraints hold). Returns the step, its barrier target and its primal and dual
     fraction-to-boundary lengths."""
+    lay, pt = nt.lay, nt.pt
     sl, su = pt.s_l * pt.lam_l, pt.s_u * pt.lam_u
     aff = nt.step(sl, su)
     ap, ad = nt.max_steps(aff, 1.0)
@@ -276,10 +278,11 @@ def solve(fns: StageFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, 
     status, it, p_inf, d_inf, c_inf = "Maximum_Iterations_Exceeded", 0, math.inf, math.inf, math.inf
     for it in range(max_iter + 1):
         r_l, r_u = lay.violation(ev.d, pt.s_l, pt.s_u)
+        r_d = dual_residual(lay, ev, pt)
         comp = _complementarity(lay, pt)
         mu = float(comp.mean()) if comp.size else 0.0
         p_inf = float(max(np.abs(r_l).max(), np.abs(r_u).max()))
-        d_inf = float(np.abs(dual_residual(lay, ev, pt)).max())
+        d_inf = float(np.abs(r_d).max())
         c_inf = float(comp.max()) if comp.size else 0.0
         if not all(map(math.isfinite, (ev.f, p_inf, d_inf, c_inf))):
             status = "Invalid_Number_Detected"
@@ -307,8 +310,8 @@ def solve(fns: StageFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, 
             chol, delta = _factorise(ab, delta, floor)
             if chol is None:
                 break
-            nt = _Newton(lay, ev, pt, chol)
-            st, target, ap, ad = _predictor_corrector(nt, lay, pt, comp.size, mu, tol, p_inf > INFEASIBLE)
+            nt = _Newton(lay, ev, pt, chol, (r_l, r_u, r_d))
+            st, target, ap, ad = _predictor_corrector(nt, comp.size, mu, tol, p_inf > INFEASIBLE)
             if np.abs(st.y).max() <= STEP_MAX:
                 break
             floor = max(10 * delta, DELTA_STEP)

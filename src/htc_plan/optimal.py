@@ -35,7 +35,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import casadi as ca
@@ -48,7 +48,7 @@ from .limited import plan_limited
 from .machine import Machine
 from .plan import Plan, SolverReport, make_plan
 from .problem import Problem
-from .shooting import NU, NX, jerk_bound, scales, step_matrices
+from .shooting import NU, NX, input_limits, scales, step_matrices, value_ranges
 from .spline_nlp import NB
 from .verify import Verification, verify
 
@@ -164,15 +164,12 @@ def bounds(m: Machine, grid: Grid, factor: np.ndarray, x0: np.ndarray) -> tuple[
     f = factor * MARGIN
     xi, ui = _pack_index(n)
     lbx, ubx = np.full((n + 1, NX), -np.inf), np.full((n + 1, NX), np.inf)
-    vmax = (m.arm.max_speed if m.arm.max_speed is not None else np.inf) * f[9]
-    lbx[:, 0], ubx[:, 0] = -vmax / sc.x[0], vmax / sc.x[0]
+    for col, (low, high) in zip((0, 2, 4), value_ranges(m) * f[[9, 10, 11], None], strict=True):
+        lbx[:, col], ubx[:, col] = low / sc.x[col], high / sc.x[col]
     amax = m.arm.max_acceleration * f[6] / sc.x[1]
     lbx[:, 1], ubx[:, 1] = -amax, amax
-    for col, joint, fi in ((2, m.roll, 10), (4, m.pitch, 11)):
-        if joint.min_angle is not None and joint.max_angle is not None:
-            lbx[:, col], ubx[:, col] = joint.min_angle * f[fi], joint.max_angle * f[fi]
     lbx[0], ubx[0] = x0 / sc.x, x0 / sc.x
-    ulim = np.array([jerk_bound(m), m.roll.max_acceleration * f[7], m.pitch.max_acceleration * f[8]]) / sc.u
+    ulim = input_limits(m) * np.array([1.0, f[7], f[8]]) / sc.u
     lb, ub = np.empty((n + 1) * NX + n * NU), np.empty((n + 1) * NX + n * NU)
     lb[xi], ub[xi] = lbx, ubx
     lb[ui], ub[ui] = np.tile(-ulim, (n, 1)), np.tile(ulim, (n, 1))
@@ -217,7 +214,7 @@ def guess_from_states(m: Machine, grid: Grid, states: np.ndarray) -> tuple[np.nd
         x[:, p + 1] = np.gradient(x[:, p], h) if len(x) > 2 else 0.0
     x[:, 1] = np.clip(x[:, 1], -m.arm.max_acceleration, m.arm.max_acceleration)
     u = np.diff(x[:, [1, 3, 5]], axis=0) / h
-    lim = np.array([jerk_bound(m), m.roll.max_acceleration, m.pitch.max_acceleration])
+    lim = input_limits(m)
     return x, np.clip(u, -lim, lim)
 
 
@@ -441,7 +438,7 @@ def plan_optimal(problem: Problem, warm_start: Plan | None = None, verbose: bool
                             s.time_limit_s, verbose)
             again = _solve(backup, m, grid, par, x, u, x0, factor, verbose, on_iteration, deadline)
             fallbacks.append(status)
-            sol = _Solution(again.x, again.u, again.objective, again.stats, sol.solve_s + again.solve_s)
+            sol = replace(again, solve_s=sol.solve_s + again.solve_s)
         xs = rollout(x0, sol.u, grid.h)
         plan = make_plan(t_out, dense(grid, xs, sol.u, t_out), g_ref, m, "optimal")
         return _Attempt(sol, xs, plan, verify(plan, m))

@@ -38,6 +38,19 @@ def jerk_bound(m: Machine) -> float:
     return 10.0 * max(a.max_onset for a in m.axes) * m.gravity_m_per_s2 / m.arm_length_m
 
 
+def input_limits(m: Machine) -> np.ndarray:
+    """Largest |input|: arm jerk (rad/s³, jerk_bound), roll and pitch accelerations (rad/s²)."""
+    return np.array([jerk_bound(m), m.roll.max_acceleration, m.pitch.max_acceleration])
+
+
+def value_ranges(m: Machine) -> np.ndarray:
+    """(3, 2) low and high of arm speed (rad/s), roll and pitch (rad); ±inf where there is no limit."""
+    vmax = m.arm.max_speed if m.arm.max_speed is not None else np.inf
+    angles = [(j.min_angle, j.max_angle) if j.min_angle is not None and j.max_angle is not None
+              else (-np.inf, np.inf) for j in (m.roll, m.pitch)]
+    return np.array([(-vmax, vmax), *angles])
+
+
 def scales(m: Machine) -> Scales:
     rate = 2.0  # rad/s, roll and pitch rates (no machine limit; a typical magnitude)
     return Scales(

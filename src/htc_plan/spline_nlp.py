@@ -24,7 +24,7 @@ import numpy as np
 from .compiled import compiled
 from .kinematics import cabin_g, cabin_g_rate
 from .machine import Machine
-from .shooting import NX, jerk_bound, scales
+from .shooting import NX, input_limits, scales, value_ranges
 
 NB = 3  # coefficients per knot: arm speed, roll, pitch
 WINDOW = 3 * NB  # coefficients one interval sees
@@ -153,18 +153,13 @@ def row_bounds(m: Machine, factor: np.ndarray, margin: float) -> tuple[np.ndarra
     (factors in the order of optimal.N_FACTORS)."""
     f = factor * margin
     sc = scales(m)
-    inf = np.inf
-    vmax = (m.arm.max_speed if m.arm.max_speed is not None else inf) * f[9] / sc.x[0]
+    rng = value_ranges(m) * f[[9, 10, 11], None]
     amax = m.arm.max_acceleration * f[6] / sc.x[1]
-    angles = []
-    for joint, fi in ((m.roll, 10), (m.pitch, 11)):
-        ok = joint.min_angle is not None and joint.max_angle is not None
-        angles.append((joint.min_angle * f[fi], joint.max_angle * f[fi]) if ok else (-inf, inf))
-    ulim = np.array([jerk_bound(m), m.roll.max_acceleration * f[7], m.pitch.max_acceleration * f[8]]) / sc.u
+    ulim = input_limits(m) * np.array([1.0, f[7], f[8]]) / sc.u
     hi = np.concatenate([np.tile(f[:3], 2), [ax.max_g for ax in m.axes] * f[3:6],
-                         [vmax, amax, angles[0][1], angles[1][1]], ulim])
+                         [rng[0, 1] / sc.x[0], amax, rng[1, 1], rng[2, 1]], ulim])
     lo = np.concatenate([-np.tile(f[:3], 2), [ax.min_g for ax in m.axes] * f[3:6],
-                         [-vmax, -amax, angles[0][0], angles[1][0]], -ulim])
+                         [rng[0, 0] / sc.x[0], -amax, rng[1, 0], rng[2, 0]], -ulim])
     return lo, hi
 
 
@@ -215,15 +210,13 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     needs: a guess that breaks them (the analytic plan's corner accelerations) leaves slacks at
     their bounds with the rows still broken."""
     kp, kd = 1.0 / TRACK_TIME_S**2, 2.0 / TRACK_TIME_S
-    umax = TRACK_SHARE * np.array([jerk_bound(m), m.roll.max_acceleration, m.pitch.max_acceleration])
+    umax = TRACK_SHARE * input_limits(m)
     rmax = TRACK_SHARE * np.array([m.arm.max_acceleration, np.inf, np.inf])
-    vmax = m.arm.max_speed if m.arm.max_speed is not None else np.inf
-    ranges = [(-vmax, vmax)] + [(j.min_angle, j.max_angle) if j.min_angle is not None and j.max_angle is not None
-                                else (-np.inf, np.inf) for j in (m.roll, m.pitch)]
+    ranges = TRACK_SHARE * value_ranges(m)
     n = len(x) - 1
     c = np.empty((n + 2, NB))
     for j, (pcol, rcol) in enumerate(((0, 1), (2, 3), (4, 5))):
-        low, high = (TRACK_SHARE * b for b in ranges[j])
+        low, high = ranges[j]
         ref_p, ref_r = np.clip(x[:, pcol], low, high).tolist(), x[:, rcol].tolist()
         p, r = ref_p[0], ref_r[0]
         um, rm = float(umax[j]), float(rmax[j])
