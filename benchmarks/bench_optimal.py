@@ -23,14 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from htc_plan.analytic import plan_analytic
-from htc_plan.demand import Demand
-from htc_plan.kinematics import arm_frame_g
-from htc_plan.limited import plan_limited
-from htc_plan.optimal import _build, plan_optimal, quasi_static
-from htc_plan.plan import JOINT_COLUMNS, Plan, make_plan
-from htc_plan.problem import Problem, load_problem
-from htc_plan.verify import verify
+from htc_plan.checks.verify import verify
+from htc_plan.model.demand import Demand
+from htc_plan.model.kinematics import arm_frame_g
+from htc_plan.model.plan import JOINT_COLUMNS, Plan, make_plan
+from htc_plan.model.problem import Problem, load_problem
+from htc_plan.optimal.planner import _build, plan_optimal, quasi_static
+from htc_plan.planners.analytic import plan_analytic
+from htc_plan.planners.limited import plan_limited
 
 HERE = Path(__file__).resolve().parent
 PROFILES = [HERE.parent / "problems" / "paper-verification.toml", HERE / "profiles" / "verification-90s.toml",

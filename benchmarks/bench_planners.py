@@ -15,9 +15,9 @@ import time
 from datetime import date
 from pathlib import Path
 
+from htc_plan.checks.verify import verify
 from htc_plan.cli import planners
-from htc_plan.problem import load_problem
-from htc_plan.verify import verify
+from htc_plan.model.problem import load_problem
 
 HERE = Path(__file__).resolve().parent
 PROFILES = [

@@ -15,12 +15,12 @@ from datetime import date
 
 import numpy as np
 
+from htc_plan.checks.diagnose import diagnose
+from htc_plan.checks.verify import verify
 from htc_plan.cli import planners
-from htc_plan.demand import Segment, demand_from_segments
-from htc_plan.diagnose import diagnose
-from htc_plan.machine import default_machine
-from htc_plan.problem import Problem
-from htc_plan.verify import verify
+from htc_plan.model.demand import Segment, demand_from_segments
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem
 
 RANGES = {"gx": (-8.0, 8.0), "gy": (-4.0, 4.0), "gz": (-3.0, 12.0)}
 

@@ -3,8 +3,8 @@ from pathlib import Path
 
 import pytest
 
-from htc_plan.machine import default_machine
-from htc_plan.problem import load_problem
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"

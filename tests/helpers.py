@@ -2,9 +2,9 @@
 
 from hypothesis import strategies as st
 
-from htc_plan.demand import Segment, demand_from_segments
-from htc_plan.machine import default_machine
-from htc_plan.problem import Problem
+from htc_plan.model.demand import Segment, demand_from_segments
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem
 
 
 def levels(gx: float, gy: float, gz: tuple[float, float]):

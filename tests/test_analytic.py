@@ -6,9 +6,9 @@ from helpers import levels, step_problem
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from htc_plan.analytic import plan_analytic, roll_angle
-from htc_plan.kinematics import cabin_g
-from htc_plan.verify import verify
+from htc_plan.checks.verify import verify
+from htc_plan.model.kinematics import cabin_g
+from htc_plan.planners.analytic import plan_analytic, roll_angle
 
 
 @pytest.fixture(scope="module")

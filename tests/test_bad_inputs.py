@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from htc_plan.cli import main
-from htc_plan.errors import ProblemError
-from htc_plan.problem import load_problem
+from htc_plan.model.errors import ProblemError
+from htc_plan.model.problem import load_problem
 
 CORPUS = Path(__file__).resolve().parent / "bad_inputs"
 

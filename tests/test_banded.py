@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from htc_plan import ipm, shooting, spline_nlp
-from htc_plan.demand import Demand
-from htc_plan.machine import default_machine
-from htc_plan.optimal import control_grid, initial_state, objective, parameters, plan_optimal, rollout
-from htc_plan.problem import Problem
-from htc_plan.verify import verify
+from htc_plan.checks.verify import verify
+from htc_plan.model.demand import Demand
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem
+from htc_plan.optimal import ipm, shooting, spline
+from htc_plan.optimal.planner import control_grid, initial_state, objective, parameters, plan_optimal, rollout
 
 M = default_machine()
 H = 0.05
@@ -25,8 +25,8 @@ def test_spline_coordinates_are_the_shooting_trajectories():
     """Node states and inputs of any piecewise-constant input go to coefficients and back exactly:
     the shooting equations hold identically in spline coordinates."""
     x, u = random_trajectory(40)
-    c = spline_nlp.coefficients_from_states(M, x, H)
-    xs, us = spline_nlp.states_and_inputs(M, c, H)
+    c = spline.coefficients_from_states(M, x, H)
+    xs, us = spline.states_and_inputs(M, c, H)
     assert np.allclose(xs, x, atol=1e-9) and np.allclose(us, u, atol=1e-7)
 
 
@@ -40,10 +40,10 @@ def test_stage_terms_equal_the_shooting_nlp():
     grid = control_grid(p)
     assert grid.n == n
     par = parameters(p, grid)
-    fns = spline_nlp.stage_functions(M, n, H, (1.0, 2.0, 0.5), 1e-6)
-    c = spline_nlp.coefficients_from_states(M, x, H).ravel()
-    idx = spline_nlp.NB * np.arange(n)[:, None] + np.arange(spline_nlp.WINDOW)[None, :]
-    cost, rows = fns.trial(c[idx], spline_nlp.stage_parameters(par))
+    fns = spline.stage_functions(M, n, H, (1.0, 2.0, 0.5), 1e-6)
+    c = spline.coefficients_from_states(M, x, H).ravel()
+    idx = spline.NB * np.arange(n)[:, None] + np.arange(spline.WINDOW)[None, :]
+    cost, rows = fns.trial(c[idx], spline.stage_parameters(par))
     p2 = p.with_settings(weights=(1.0, 2.0, 0.5))
     assert cost.sum() == pytest.approx(objective(p2, grid, x, u), rel=1e-10)
     stage, _ = shooting.stage_functions(M, H, (1.0, 2.0, 0.5), 1e-6)
@@ -60,7 +60,7 @@ def test_stage_terms_equal_the_shooting_nlp():
 
 def test_banded_assembly_equals_dense():
     rng = np.random.default_rng(0)
-    n, nb, w = 6, spline_nlp.NB, spline_nlp.WINDOW
+    n, nb, w = 6, spline.NB, spline.WINDOW
     blocks = rng.normal(size=(n, w, w))
     blocks = blocks + blocks.transpose(0, 2, 1)
     n_full = nb * (n + 2)
@@ -101,15 +101,15 @@ def test_solver_result_fields():
     grid = control_grid(p)
     x0 = initial_state(p)
     x = np.tile(x0, (grid.n + 1, 1))
-    fns = spline_nlp.stage_functions(M, grid.n, grid.h, (1.0, 1.0, 1.0), 1e-6)
-    lo, hi = spline_nlp.row_bounds(M, np.ones(12), 1.0)
-    c0 = spline_nlp.coefficients_from_states(M, x, grid.h).ravel()
-    res = ipm.solve(fns, spline_nlp.stage_parameters(parameters(p, grid)), c0, np.tile(lo, (grid.n, 1)),
+    fns = spline.stage_functions(M, grid.n, grid.h, (1.0, 1.0, 1.0), 1e-6)
+    lo, hi = spline.row_bounds(M, np.ones(12), 1.0)
+    c0 = spline.coefficients_from_states(M, x, grid.h).ravel()
+    res = ipm.solve(fns, spline.stage_parameters(parameters(p, grid)), c0, np.tile(lo, (grid.n, 1)),
                     np.tile(hi, (grid.n, 1)), tol=1e-10)
     assert res.success and res.status == "Solve_Succeeded"
     assert res.primal_infeasibility <= 1e-9 and res.dual_infeasibility <= 1e-8 and res.complementarity <= 1e-10
     assert np.allclose(res.y[:6], c0[:6])  # the initial state stays fixed
-    short = ipm.solve(fns, spline_nlp.stage_parameters(parameters(p, grid)), c0, np.tile(lo, (grid.n, 1)),
+    short = ipm.solve(fns, spline.stage_parameters(parameters(p, grid)), c0, np.tile(lo, (grid.n, 1)),
                       np.tile(hi, (grid.n, 1)), max_iter=2)
     assert not short.success and short.status == "Maximum_Iterations_Exceeded" and short.iterations == 2
 

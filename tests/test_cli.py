@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from htc_plan.cli import main
-from htc_plan.plan import CSV_COLUMNS, read_plan_csv
+from htc_plan.model.plan import CSV_COLUMNS, read_plan_csv
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 

@@ -6,14 +6,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from htc_plan import compiled, spline_nlp
-from htc_plan.machine import default_machine
+from htc_plan.model.machine import default_machine
+from htc_plan.optimal import compiled, spline
 
 needs_cc = pytest.mark.skipif(compiled._compiler() is None, reason="no C compiler")
 
 
 def stage():
-    return spline_nlp.stage_casadi()[0]
+    return spline.stage_casadi()[0]
 
 
 @needs_cc
@@ -29,7 +29,7 @@ def test_compiled_once_then_loaded_and_equal(tmp_path, monkeypatch):
     args = [rng.normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
     for a, b in zip(fn(*args), fast(*args), strict=True):
         assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
-    spline_nlp.stage_functions(default_machine(), 10, 0.0371, (1.0, 2.0, 3.0), 1e-5)
+    spline.stage_functions(default_machine(), 10, 0.0371, (1.0, 2.0, 3.0), 1e-5)
     assert len(list(tmp_path.glob("*.so"))) == 2  # full and trial: machine, grid and weights are data
 
 
@@ -56,11 +56,11 @@ def test_a_broken_compiler_falls_back(tmp_path, monkeypatch):
 def test_buffered_evaluation_equals_mapped_casadi():
     """Stage functions over many intervals, evaluated in place in chunks, equal casadi's map."""
     fn = stage()
-    n = spline_nlp.Buffered.CHUNK * 2 + 7
+    n = spline.Buffered.CHUNK * 2 + 7
     rng = np.random.default_rng(4)
     args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in() - 1)]
-    k = spline_nlp.constants(default_machine(), 0.05, (1.0, 2.0, 0.5), 1e-6)
-    got = spline_nlp.Buffered(fn, n, [k])(*args)
+    k = spline.constants(default_machine(), 0.05, (1.0, 2.0, 0.5), 1e-6)
+    got = spline.Buffered(fn, n, [k])(*args)
     want = fn.map(n)(*[a.T for a in args], np.tile(k[:, None], (1, n)))
     for g, w in zip(got, want, strict=True):
         assert np.allclose(g, np.array(ca.densify(w)).T, atol=1e-12)

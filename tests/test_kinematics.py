@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from htc_plan.kinematics import cabin_g, cabin_g_rate, g_magnitude_squared, steady_roll
+from htc_plan.model.kinematics import cabin_g, cabin_g_rate, g_magnitude_squared, steady_roll
 
 D, G = 8.0, 9.81  # HTC-07 arm length and g (paper, section 3 and section 7)
 angle = st.floats(-2 * np.pi, 2 * np.pi)

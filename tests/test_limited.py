@@ -9,11 +9,11 @@ from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from htc_plan.demand import Demand
-from htc_plan.limited import plan_limited
-from htc_plan.machine import default_machine
-from htc_plan.problem import Problem, load_problem
-from htc_plan.verify import verify
+from htc_plan.checks.verify import verify
+from htc_plan.model.demand import Demand
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem, load_problem
+from htc_plan.planners.limited import plan_limited
 
 M = default_machine()
 PROBLEMS = sorted((Path(__file__).resolve().parents[1] / "problems").glob("*.toml"))

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from htc_plan.errors import ProblemError
-from htc_plan.machine import load_machine
-from htc_plan.problem import load_problem
+from htc_plan.model.errors import ProblemError
+from htc_plan.model.machine import load_machine
+from htc_plan.model.problem import load_problem
 
 
 def test_htc07_tables(htc07):

@@ -7,11 +7,11 @@ from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from htc_plan.demand import Demand
-from htc_plan.machine import default_machine
-from htc_plan.optimal import control_grid, guess_from_plan, objective, plan_optimal, rollout
-from htc_plan.problem import Problem
-from htc_plan.verify import verify
+from htc_plan.checks.verify import verify
+from htc_plan.model.demand import Demand
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem
+from htc_plan.optimal.planner import control_grid, guess_from_plan, objective, plan_optimal, rollout
 
 M = default_machine()
 

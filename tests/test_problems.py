@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from htc_plan.demand import Demand, seat_to_cabin
-from htc_plan.diagnose import diagnose, sustained_onset
-from htc_plan.machine import default_machine
-from htc_plan.optimal import plan_optimal
-from htc_plan.problem import Problem, load_problem
-from htc_plan.verify import deviations, verify
+from htc_plan.checks.diagnose import diagnose, sustained_onset
+from htc_plan.checks.verify import deviations, verify
+from htc_plan.model.demand import Demand, seat_to_cabin
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem, load_problem
+from htc_plan.optimal.planner import plan_optimal
 
 PROBLEMS = sorted((Path(__file__).resolve().parents[1] / "problems").glob("*.toml"))
 M = default_machine()

@@ -16,14 +16,14 @@ from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from htc_plan.analytic import plan_analytic
-from htc_plan.demand import Demand
-from htc_plan.limited import plan_limited
-from htc_plan.machine import default_machine
-from htc_plan.optimal import plan_optimal
-from htc_plan.plan import read_plan_csv
-from htc_plan.problem import Problem
-from htc_plan.verify import verify
+from htc_plan.checks.verify import verify
+from htc_plan.model.demand import Demand
+from htc_plan.model.machine import default_machine
+from htc_plan.model.plan import read_plan_csv
+from htc_plan.model.problem import Problem
+from htc_plan.optimal.planner import plan_optimal
+from htc_plan.planners.analytic import plan_analytic
+from htc_plan.planners.limited import plan_limited
 
 ROOT = Path(__file__).resolve().parents[1]
 M = default_machine()

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 from matplotlib.figure import Figure
 
-from htc_plan.analytic import plan_analytic
-from htc_plan.plots import compare_figure, plan_figures
-from htc_plan.verify import verify
+from htc_plan.checks.verify import verify
+from htc_plan.output.plots import compare_figure, plan_figures
+from htc_plan.planners.analytic import plan_analytic
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -4,8 +4,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from htc_plan import shooting
-from htc_plan.machine import default_machine
+from htc_plan.model.machine import default_machine
+from htc_plan.optimal import shooting
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "fatrop"])

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from htc_plan.demand import Demand
-from htc_plan.diagnose import diagnose
-from htc_plan.plan import JOINT_COLUMNS, make_plan
-from htc_plan.problem import Problem
-from htc_plan.verify import check_range, verify
+from htc_plan.checks.diagnose import diagnose
+from htc_plan.checks.verify import check_range, verify
+from htc_plan.model.demand import Demand
+from htc_plan.model.plan import JOINT_COLUMNS, make_plan
+from htc_plan.model.problem import Problem
 
 
 def test_check_range_windows_binding_margin():

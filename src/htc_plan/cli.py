@@ -20,12 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
-from .diagnose import diagnose
-from .errors import ProblemError
-from .plan import Plan
-from .problem import SOLVERS, WARM_STARTS, Problem, load_problem
-from .progress import Progress
-from .report import (
+from .checks.diagnose import diagnose
+from .checks.verify import Verification, deviations, verify
+from .model.errors import ProblemError
+from .model.plan import Plan
+from .model.problem import SOLVERS, WARM_STARTS, Problem, load_problem
+from .output.progress import Progress
+from .output.report import (
     compare_row,
     compare_table,
     demand_text,
@@ -34,7 +35,6 @@ from .report import (
     summary,
     tracking_table,
 )
-from .verify import Verification, deviations, verify
 
 EXIT_OK, EXIT_LIMIT, EXIT_INPUT = 0, 1, 2
 
@@ -44,9 +44,9 @@ Planner = Callable[..., Plan]
 
 def planners() -> dict[str, Planner]:
     """Planner functions by method name: (problem, verbose=False, on_iteration=None) -> Plan."""
-    from .analytic import plan_analytic
-    from .limited import plan_limited
-    from .optimal import plan_optimal
+    from .optimal.planner import plan_optimal
+    from .planners.analytic import plan_analytic
+    from .planners.limited import plan_limited
 
     return {
         "analytic": lambda problem, verbose=False, on_iteration=None: plan_analytic(problem),
@@ -202,7 +202,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def figure_pngs(out: Outcome, problem: Problem) -> dict[str, bytes]:
     """The plan's figures as PNG bytes, by file stem."""
-    from .plots import plan_figures
+    from .output.plots import plan_figures
 
     return {name: _png(fig) for name, fig in plan_figures(out.plan, out.verification, problem.machine).items()}
 
@@ -220,8 +220,8 @@ def _write_pngs(folder: Path, pngs: dict[str, bytes], suffix: str) -> None:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """Plan (or compare) and write the PNGs, plan.csv, summary.json and one report.html."""
-    from .htmlpage import page
-    from .plots import compare_figure
+    from .output.htmlpage import page
+    from .output.plots import compare_figure
 
     problem = _load(args)
     _check_writable(args.out)

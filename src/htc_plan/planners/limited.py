@@ -27,10 +27,10 @@ import time
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, RuckigError
 
+from ..model.machine import Machine
+from ..model.plan import Plan, make_plan
+from ..model.problem import Problem
 from .analytic import plan_analytic, with_report
-from .machine import Machine
-from .plan import Plan, make_plan
-from .problem import Problem
 
 
 def arm_limits(m: Machine, g_ref: np.ndarray) -> tuple[np.ndarray, float]:

@@ -21,7 +21,7 @@ its machine limit inside; users see SI units only. No square roots appear, so al
 exist at zero speed.
 
 Solvers: "banded" (default) solves this NLP in spline coordinates, where the shooting equations
-hold identically (spline_nlp), by a banded interior-point method (ipm), and hands to IPOPT what
+hold identically (spline), by a banded interior-point method (ipm), and hands to IPOPT what
 it cannot solve; "ipopt" and "fatrop" solve the multiple-shooting form itself (shooting).
 """
 
@@ -41,16 +41,16 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from . import ipm, shooting, spline_nlp
-from .analytic import pitch_angle, plan_analytic, roll_angle
-from .kinematics import arm_frame_g, cabin_g, steady_arm_speed
-from .limited import plan_limited
-from .machine import Machine
-from .plan import Plan, SolverReport, make_plan
-from .problem import Problem
+from ..checks.verify import Verification, verify
+from ..model.kinematics import arm_frame_g, cabin_g, steady_arm_speed
+from ..model.machine import Machine
+from ..model.plan import Plan, SolverReport, make_plan
+from ..model.problem import Problem
+from ..planners.analytic import pitch_angle, plan_analytic, roll_angle
+from ..planners.limited import plan_limited
+from . import ipm, shooting, spline
 from .shooting import NU, NX, input_limits, scales, step_matrices, value_ranges
-from .spline_nlp import NB
-from .verify import Verification, verify
+from .spline import NB
 
 TIGHTEN_ROUNDS = 4
 
@@ -108,7 +108,7 @@ class _Iterations(ca.Callback):
 
 @dataclass(frozen=True)
 class _NLP:
-    solver: ca.Function | spline_nlp.StageFunctions
+    solver: ca.Function | spline.StageFunctions
     n_vars: int
     n_cons: int
     iterations: _Iterations | None = None
@@ -129,8 +129,8 @@ def _build(m: Machine, n: int, h: float, weights: tuple[float, float, float], re
            solver: str, max_iter: int, tol: float, time_limit: float | None, verbose: bool) -> _NLP:
     """The NLP solver for this structure (cached: the reference enters as a parameter)."""
     if solver == "banded":
-        fns = spline_nlp.stage_functions(m, n, h, weights, reg)
-        return _NLP(fns, NB * n, spline_nlp.ROWS * n, max_iter=max_iter, tol=tol)
+        fns = spline.stage_functions(m, n, h, weights, reg)
+        return _NLP(fns, NB * n, spline.ROWS * n, max_iter=max_iter, tol=tol)
     pieces = shooting.build(m, n, h, weights, reg, solver)
     opts: dict[str, object] = {"print_time": False, "error_on_fail": False}
     limit = {"max_wall_time": time_limit} if time_limit else {}
@@ -268,7 +268,7 @@ class _Solution:
 def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u: np.ndarray,
            x0: np.ndarray, factor: np.ndarray, verbose: bool,
            on_iteration: Callable[[int, float], None] | None = None, deadline: float = math.inf) -> _Solution:
-    if isinstance(nlp.solver, spline_nlp.StageFunctions):
+    if isinstance(nlp.solver, spline.StageFunctions):
         return _solve_banded(nlp, m, grid, par, x, x0, factor, verbose, on_iteration, deadline)
     sc = scales(m)
     xi, ui = _pack_index(grid.n)
@@ -295,17 +295,17 @@ def _solve(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray, u:
 def _solve_banded(nlp: _NLP, m: Machine, grid: Grid, par: np.ndarray, x: np.ndarray,
                   x0: np.ndarray, factor: np.ndarray, verbose: bool,
                   on_iteration: Callable[[int, float], None] | None, deadline: float) -> _Solution:
-    """The same NLP in spline coordinates (spline_nlp), by the banded interior-point method."""
+    """The same NLP in spline coordinates (spline), by the banded interior-point method."""
     start_x = x.copy()
     start_x[0] = x0
-    c0 = spline_nlp.tracked_coefficients(m, start_x, grid.h)
-    lo, hi = spline_nlp.row_bounds(m, factor, MARGIN)
+    c0 = spline.tracked_coefficients(m, start_x, grid.h)
+    lo, hi = spline.row_bounds(m, factor, MARGIN)
     lo, hi = np.tile(lo, (grid.n, 1)), np.tile(hi, (grid.n, 1))
     start = time.perf_counter()
-    res = ipm.solve(nlp.solver, spline_nlp.stage_parameters(par), c0.ravel(), lo, hi, max_iter=nlp.max_iter,
+    res = ipm.solve(nlp.solver, spline.stage_parameters(par), c0.ravel(), lo, hi, max_iter=nlp.max_iter,
                     tol=nlp.tol, deadline=deadline, on_iteration=on_iteration, verbose=verbose)
     elapsed = time.perf_counter() - start
-    xs, us = spline_nlp.states_and_inputs(m, res.y.reshape(-1, NB), grid.h)
+    xs, us = spline.states_and_inputs(m, res.y.reshape(-1, NB), grid.h)
     stats = {"success": res.success, "return_status": res.status, "iter_count": res.iterations}
     return _Solution(xs, us, res.objective, stats, elapsed)
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .machine import AXES, Machine
-from .plan import Plan, achieved_g
+from ..model.machine import AXES, Machine
+from ..model.plan import Plan, achieved_g
 
 BINDING_FRACTION = 0.01  # a limit binds when the plan comes within 1 % of it
 

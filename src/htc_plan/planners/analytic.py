@@ -31,11 +31,11 @@ from dataclasses import replace
 import numpy as np
 from scipy.special import ellipkinc
 
-from .kinematics import arm_frame_g
-from .machine import Machine
-from .plan import Plan, SolverReport, make_plan
-from .problem import Problem
-from .verify import verify
+from ..checks.verify import verify
+from ..model.kinematics import arm_frame_g
+from ..model.machine import Machine
+from ..model.plan import Plan, SolverReport, make_plan
+from ..model.problem import Problem
 
 K_M1 = float(ellipkinc(np.pi / 2, -1.0))  # quarter period of sn(u, m = -1), 1.31103
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .kinematics import cabin_g, cabin_g_rate
-from .machine import Machine
+from ..model.kinematics import cabin_g, cabin_g_rate
+from ..model.machine import Machine
 
 NX, NU = 6, 3
 NZ = 2 * NX + NU  # variables of one stage

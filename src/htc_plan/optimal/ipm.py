@@ -7,7 +7,7 @@ banded system (half-bandwidth 3b − 1) solved by banded Cholesky in O(N); a fai
 means the Hessian is not convex there, and it is regularised as IPOPT does (δ·I, δ raised until
 it factorises). Mehrotra's predictor-corrector sets the barrier parameter; steps keep a fraction
 of the distance to the bounds and pass IPOPT's filter on (constraint violation, objective).
-Units: whatever the stage functions use (spline_nlp scales everything to O(1)).
+Units: whatever the stage functions use (spline scales everything to O(1)).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
-from .spline_nlp import NB, WINDOW, StageFunctions
+from .spline import NB, WINDOW, StageFunctions
 
 TAU_MIN = 0.99  # fraction-to-boundary
 ARMIJO = 1e-4

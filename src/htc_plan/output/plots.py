@@ -7,9 +7,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from .machine import AXES, Machine
-from .plan import Plan
-from .verify import Verification
+from ..checks.verify import Verification
+from ..model.machine import AXES, Machine
+from ..model.plan import Plan
 
 LIMIT = {"color": "0.35", "linestyle": "--", "linewidth": 0.9}
 BROKEN = {"color": "tab:red", "marker": "x", "linestyle": "none", "markersize": 5}

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..model.kinematics import cabin_g, cabin_g_rate
+from ..model.machine import Machine
 from .compiled import compiled
-from .kinematics import cabin_g, cabin_g_rate
-from .machine import Machine
 from .shooting import NX, input_limits, scales, value_ranges
 
 NB = 3  # coefficients per knot: arm speed, roll, pitch

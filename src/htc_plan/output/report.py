@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 
-from . import __version__
-from .diagnose import Finding
-from .plan import Plan
-from .problem import Problem
-from .verify import LimitCheck, Verification, deviations
+from .. import __version__
+from ..checks.diagnose import Finding
+from ..checks.verify import LimitCheck, Verification, deviations
+from ..model.plan import Plan
+from ..model.problem import Problem
 
 
 def fmt_windows(ws: tuple[tuple[float, float], ...], most: int = 3) -> str:
