@@ -7,8 +7,11 @@ from htc_plan.checks.verify import verify
 from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
-from htc_plan.optimal import ipm, shooting, spline
-from htc_plan.optimal.planner import control_grid, initial_state, objective, parameters, plan_optimal, rollout
+from htc_plan.optimal import declaration, ipm, shooting, spline
+from htc_plan.optimal.grid import control_grid, parameters, rollout, stage_parameters
+from htc_plan.optimal.planner import objective, plan_optimal
+from htc_plan.optimal.status import SolverStatus
+from htc_plan.optimal.warmstart import initial_state
 
 M = default_machine()
 H = 0.05
@@ -30,32 +33,56 @@ def test_spline_coordinates_are_the_shooting_trajectories():
     assert np.allclose(xs, x, atol=1e-9) and np.allclose(us, u, atol=1e-7)
 
 
-def test_stage_terms_equal_the_shooting_nlp():
-    """Cost and limit rows of the spline stages equal the shooting NLP's on the same trajectory."""
+def test_both_forms_evaluate_the_one_declaration():
+    """The spline form's cost and limit rows equal the shooting form's on the same trajectory, and
+    their sum is the objective used to compare plans: both are generated from one declaration."""
     n = 30
     x, u = random_trajectory(n)
     t = np.linspace(0, n * H, 5)
     g = np.column_stack([np.linspace(0, 1, 5), np.linspace(0.5, -0.5, 5), np.linspace(1.5, 4, 5)])
-    p = Problem("t", M, Demand(t, g))
+    p = Problem("t", M, Demand(t, g)).with_settings(weights=(1.0, 2.0, 0.5))
     grid = control_grid(p)
     assert grid.n == n
-    par = parameters(p, grid)
+    par = stage_parameters(parameters(p, grid))
     fns = spline.stage_functions(M, n, H, (1.0, 2.0, 0.5), 1e-6)
     c = spline.coefficients_from_states(M, x, H).ravel()
     idx = spline.NB * np.arange(n)[:, None] + np.arange(spline.WINDOW)[None, :]
-    cost, rows = fns.trial(c[idx], spline.stage_parameters(par))
-    p2 = p.with_settings(weights=(1.0, 2.0, 0.5))
-    assert cost.sum() == pytest.approx(objective(p2, grid, x, u), rel=1e-10)
-    stage, _ = shooting.stage_functions(M, H, (1.0, 2.0, 0.5), 1e-6)
-    sc = shooting.scales(M)
+    cost, rows = fns.trial(c[idx], par)
+    assert cost.sum() == pytest.approx(objective(p, grid, x, u), rel=1e-10)
+    stage = shooting.stage_function(M, H, (1.0, 2.0, 0.5), 1e-6)
+    xs, us = declaration.state_scale(M), declaration.control_scale(M)
     for k in (0, 7, n - 1):
-        z = np.concatenate([x[k] / sc.x, u[k] / sc.u, x[k + 1] / sc.x])
-        g_ms = np.asarray(stage(z, par[k])[1]).ravel()
-        assert np.allclose(rows[k, :6], g_ms[6:12], atol=1e-9)  # onset rates at both ends
-        if k + 1 < n:
-            g_next = np.asarray(stage(np.concatenate([x[k + 1] / sc.x, u[k + 1] / sc.u, x[k + 2] / sc.x]),
-                                      par[k + 1])[1]).ravel()
-            assert np.allclose(rows[k, 6:9], g_next[12:15], atol=1e-9)  # G range at node k+1
+        z = np.concatenate([x[k] / xs, u[k] / us, x[k + 1] / xs])
+        c_ms, g_ms = (np.asarray(v).ravel() for v in stage(z, par[k]))
+        assert np.allclose(g_ms[:declaration.NX], 0.0, atol=1e-9)  # the shooting gap closes
+        assert np.allclose(rows[k], g_ms[declaration.NX:], atol=1e-9)
+        assert c_ms[0] == pytest.approx(cost[k, 0], rel=1e-10)
+
+
+def test_every_row_is_a_named_limit_of_verify():
+    """The declared rows carry the names verify gives the same limits (arm.jerk: a safeguard that
+    verify does not check yet), with the machine's bounds."""
+    from htc_plan.optimal.grid import dense
+    from htc_plan.model.plan import make_plan
+
+    x, u = random_trajectory(10)
+    grid = control_grid(Problem("t", M, Demand(np.array([0.0, 0.5]), np.tile([0.0, 0.0, 1.5], (2, 1)))))
+    t = np.linspace(0, 0.5, 101)
+    names = {c.name for c in verify(make_plan(t, dense(grid, x, u, t), np.zeros((101, 3)), M, "t"), M).checks}
+    assert set(declaration.ROW_NAMES) - names == {"arm.jerk"}
+    lim = declaration.limits(M)
+    assert lim["pitch.acceleration"] == (-8.0, 8.0) and lim["gz.range"] == (-3.0, 16.0)  # Table 1, model.md
+    assert lim["gz.onset"] == (-14.5, 14.5) and lim["arm.speed"] == (-4.42, 4.42)
+
+
+def test_tightening_scales_one_limit_by_name():
+    k = declaration.data(M, H, (1.0, 1.0, 1.0), 1e-6)
+    lo, hi = declaration.bounds(k, margin=1.0)
+    factors = declaration.tightened({}, {"pitch.acceleration": 0.5})
+    lo2, hi2 = declaration.bounds(k, factors, margin=1.0)
+    changed = [n for n, a, b in zip(declaration.ROW_NAMES, hi, hi2, strict=True) if a != b]
+    assert changed == ["pitch.acceleration"]
+    assert hi2[-1] == pytest.approx(hi[-1] * 0.995 * 0.5)
 
 
 def test_banded_assembly_equals_dense():
@@ -67,7 +94,7 @@ def test_banded_assembly_equals_dense():
     dense = np.zeros((n_full, n_full))
     for k in range(n):
         dense[nb * k: nb * k + w, nb * k: nb * k + w] += blocks[k]
-    ab = ipm._free_band(ipm._banded(n_full, blocks), 2 * nb)
+    ab = ipm._free_band(ipm._banded(n_full, blocks, nb), 2 * nb)
     free = dense[2 * nb:, 2 * nb:]
     rebuilt = np.zeros_like(free)
     for r in range(w):
@@ -102,16 +129,16 @@ def test_solver_result_fields():
     x0 = initial_state(p)
     x = np.tile(x0, (grid.n + 1, 1))
     fns = spline.stage_functions(M, grid.n, grid.h, (1.0, 1.0, 1.0), 1e-6)
-    lo, hi = spline.row_bounds(M, np.ones(12), 1.0)
+    lo, hi = declaration.bounds(declaration.data(M, grid.h, (1.0, 1.0, 1.0), 1e-6), margin=1.0)
     c0 = spline.coefficients_from_states(M, x, grid.h).ravel()
-    res = ipm.solve(fns, spline.stage_parameters(parameters(p, grid)), c0, np.tile(lo, (grid.n, 1)),
-                    np.tile(hi, (grid.n, 1)), tol=1e-10)
-    assert res.success and res.status == "Solve_Succeeded"
+    par = stage_parameters(parameters(p, grid))
+    res = ipm.solve(fns, par, c0, np.tile(lo, (grid.n, 1)), np.tile(hi, (grid.n, 1)), spline.STRUCTURE, tol=1e-10)
+    assert res.success and res.status is SolverStatus.SUCCEEDED
     assert res.primal_infeasibility <= 1e-9 and res.dual_infeasibility <= 1e-8 and res.complementarity <= 1e-10
     assert np.allclose(res.y[:6], c0[:6])  # the initial state stays fixed
-    short = ipm.solve(fns, spline.stage_parameters(parameters(p, grid)), c0, np.tile(lo, (grid.n, 1)),
-                      np.tile(hi, (grid.n, 1)), max_iter=2)
-    assert not short.success and short.status == "Maximum_Iterations_Exceeded" and short.iterations == 2
+    short = ipm.solve(fns, par, c0, np.tile(lo, (grid.n, 1)), np.tile(hi, (grid.n, 1)), spline.STRUCTURE,
+                      max_iter=2)
+    assert not short.success and short.status is SolverStatus.MAX_ITERATIONS and short.iterations == 2
 
 
 def test_a_banded_failure_goes_to_ipopt_and_is_recorded():
@@ -120,3 +147,40 @@ def test_a_banded_failure_goes_to_ipopt_and_is_recorded():
     fallbacks = plan.solver.extra["fallbacks_to_ipopt"]  # one for each guess tried
     assert len(fallbacks) == len(plan.solver.extra["guesses_tried"]) and set(fallbacks) == {
         "Maximum_Iterations_Exceeded"}
+
+
+def test_ipopt_continues_on_the_spline_nlp_and_the_handover_is_shown(monkeypatch, capsys, tmp_path):
+    """When the banded method stops (here its line search may not backtrack at all), IPOPT goes on
+    from its point on the same spline NLP, reaches the banded optimum, and the text says so."""
+    from htc_plan.cli import main
+
+    reference = plan_optimal(multi_axis_problem())
+    monkeypatch.setattr(ipm, "MAX_BACKTRACKS", 0)
+    plan = plan_optimal(multi_axis_problem())
+    handovers = plan.solver.extra["handovers"]
+    assert plan.solver.success and handovers and handovers[0]["reason"] == "Line_Search_Failed"
+    assert handovers[0]["ipopt_status"] == "Solve_Succeeded"
+    assert plan.solver.extra["nlp_variables"] == reference.solver.extra["nlp_variables"]  # the spline NLP
+    assert plan.solver.objective == pytest.approx(reference.solver.objective, rel=1e-6)
+    demand = tmp_path / "d.csv"
+    p = multi_axis_problem()
+    demand.write_text("t,gx,gy,gz\n" + "\n".join(f"{t},{g[0]},{g[1]},{g[2]}" for t, g in zip(p.demand.t, p.demand.g,
+                                                                                            strict=True)))
+    assert main(["plan", str(demand)]) == 0
+    assert "the banded solver stopped (Line_Search_Failed); IPOPT finished the plan in" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("h", [0.01, 0.05, 0.2, 0.5, 1.0])
+def test_the_warm_start_tracker_is_stable_on_every_grid(h):
+    """The tracker that takes a guess strictly inside the joint limits follows a smooth guess on
+    any control grid the settings allow (it diverged on a 0.5 s grid with a 0.2 s time constant)."""
+    n = int(round(60 / h))
+    t = h * np.arange(n + 1)
+    x = np.zeros((n + 1, 6))
+    x[:, 0] = 2.0 + 0.5 * np.sin(t / 5)
+    x[:, 1] = 0.1 * np.cos(t / 5)
+    x[:, 2], x[:, 3] = 0.8 * np.sin(t / 7), 0.8 / 7 * np.cos(t / 7)
+    x[:, 4], x[:, 5] = 0.3 * np.cos(t / 3), -0.1 * np.sin(t / 3)
+    xs, _ = spline.states_and_inputs(M, spline.tracked_coefficients(M, x, h), h)
+    assert np.all(np.isfinite(xs))
+    assert np.abs(xs[:, [0, 2, 4]] - x[:, [0, 2, 4]]).max() < 0.05

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from htc_plan.model.machine import default_machine
-from htc_plan.optimal import compiled, spline
+from htc_plan.optimal import compiled, declaration, spline
 
 needs_cc = pytest.mark.skipif(compiled._compiler() is None, reason="no C compiler")
 
@@ -59,7 +59,7 @@ def test_buffered_evaluation_equals_mapped_casadi():
     n = spline.Buffered.CHUNK * 2 + 7
     rng = np.random.default_rng(4)
     args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in() - 1)]
-    k = spline.constants(default_machine(), 0.05, (1.0, 2.0, 0.5), 1e-6)
+    k = declaration.data(default_machine(), 0.05, (1.0, 2.0, 0.5), 1e-6)
     got = spline.Buffered(fn, n, [k])(*args)
     want = fn.map(n)(*[a.T for a in args], np.tile(k[:, None], (1, n)))
     for g, w in zip(got, want, strict=True):

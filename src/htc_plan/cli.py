@@ -15,16 +15,16 @@ import signal
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
 from .checks.diagnose import diagnose
-from .checks.verify import Verification, deviations, verify
+from .checks.outcome import EXIT_INPUT, EXIT_LIMIT, EXIT_OK, Outcome, outcome
+from .checks.verify import Verification, deviations
 from .model.errors import ProblemError
 from .model.plan import Plan
-from .model.problem import SOLVERS, WARM_STARTS, Problem, load_problem
+from .model.problem import SOLVERS, WARM_STARTS, Method, Problem, load_problem
 from .output.progress import Progress
 from .output.report import (
     compare_row,
@@ -35,25 +35,11 @@ from .output.report import (
     summary,
     tracking_table,
 )
-
-EXIT_OK, EXIT_LIMIT, EXIT_INPUT = 0, 1, 2
-
-
-Planner = Callable[..., Plan]
+from .planners.base import Hooks, planner
 
 
-def planners() -> dict[str, Planner]:
-    """Planner functions by method name: (problem, verbose=False, on_iteration=None) -> Plan."""
-    from .optimal.planner import plan_optimal
-    from .planners.analytic import plan_analytic
-    from .planners.limited import plan_limited
-
-    return {
-        "analytic": lambda problem, verbose=False, on_iteration=None: plan_analytic(problem),
-        "limited": lambda problem, verbose=False, on_iteration=None: plan_limited(problem),
-        "optimal": lambda problem, verbose=False, on_iteration=None: plan_optimal(
-            problem, verbose=verbose, on_iteration=on_iteration),
-    }
+def _methods() -> list[str]:
+    return [str(m) for m in Method]
 
 
 def _add_planner_options(p: argparse.ArgumentParser) -> None:
@@ -74,7 +60,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("file", help="problem .toml or demand .csv")
     pl = sub.add_parser("plan", help="plan a problem and verify every machine limit")
     pl.add_argument("file", help="problem .toml or demand .csv")
-    pl.add_argument("--method", choices=sorted(planners()),
+    pl.add_argument("--method", choices=_methods(),
                     help="planner (default: the problem's, else optimal)")
     pl.add_argument("--out", type=Path, help="folder for plan.csv and summary.json")
     pl.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
@@ -87,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="plan and write figures and a self-contained report.html")
     rp.add_argument("file", help="problem .toml or demand .csv")
     rp.add_argument("--out", type=Path, required=True, help="folder for report.html, the PNGs and the plan")
-    rp.add_argument("--method", choices=sorted(planners()), help="planner (default: the problem's)")
+    rp.add_argument("--method", choices=_methods(), help="planner (default: the problem's)")
     rp.add_argument("--compare", action="store_true", help="run every planner and compare them")
     rp.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
     _add_planner_options(rp)
@@ -156,27 +142,35 @@ def _load(args: argparse.Namespace) -> Problem:
 
 
 @dataclass(frozen=True)
-class Outcome:
-    """One planner's run: its plan, verification, exit code and summary.json contents."""
+class Run:
+    """One planner's run: its outcome and the summary.json contents."""
 
-    plan: Plan
-    verification: Verification
-    code: int
+    outcome: Outcome
     info: dict[str, object]
+
+    @property
+    def plan(self) -> Plan:
+        return self.outcome.plan
+
+    @property
+    def verification(self) -> Verification:
+        return self.outcome.verification
+
+    @property
+    def code(self) -> int:
+        return self.outcome.code
 
 
 def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  # noqa: ANN001
-                progress: Progress | None = None) -> Outcome:
+                progress: Progress | None = None) -> Run:
     start = time.perf_counter()
     if progress is not None:
         progress.stage(f"{problem.name}: {method}")
-    on_iteration = progress.iteration if progress is not None and progress.enabled else None
-    plan = planners()[method](problem.with_settings(method=method), verbose, on_iteration)
-    verification = verify(plan, problem.machine)
-    solver_ok = plan.solver is None or plan.solver.success
-    code = EXIT_OK if (verification.ok and solver_ok and not findings) else EXIT_LIMIT
-    info = summary(problem, plan, verification, findings, code, time.perf_counter() - start)
-    return Outcome(plan, verification, code, info)
+    hooks = Hooks(on_iteration=progress.iteration if progress is not None and progress.enabled else None,
+                  on_log=(lambda line: print(line, flush=True)) if verbose else None, verbose=verbose)
+    plan = planner(method)(problem.with_settings(method=method), hooks)
+    result = outcome(plan, problem.machine, findings)
+    return Run(result, summary(problem, result, time.perf_counter() - start))
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -200,7 +194,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return out.code
 
 
-def figure_pngs(out: Outcome, problem: Problem) -> dict[str, bytes]:
+def figure_pngs(out: Run, problem: Problem) -> dict[str, bytes]:
     """The plan's figures as PNG bytes, by file stem."""
     from .output.plots import plan_figures
 
@@ -226,7 +220,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     problem = _load(args)
     _check_writable(args.out)
     findings = diagnose(problem)
-    methods = list(planners()) if args.compare else [problem.settings.method]
+    methods = _methods() if args.compare else [problem.settings.method]
     main_method = "optimal" if args.compare else problem.settings.method
     with Progress(args.quiet or args.verbose) as progress:
         outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in methods}
@@ -236,7 +230,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         rows = None
         if args.compare:
             pngs["compare"] = _png(compare_figure({m: o.plan for m, o in outcomes.items()}))
-            rows = [compare_row(m, o.plan, o.verification, o.info["run_time_s"]) for m, o in outcomes.items()]
+            rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
     suffix = _write_outputs(args.out, main.plan, main.info, replace_good=(main.code == EXIT_OK or args.force))
     _write_pngs(args.out, pngs, suffix)
     report = args.out / f"report{suffix}.html"
@@ -257,8 +251,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         _check_writable(args.out)
     findings = diagnose(problem)
     with Progress(args.quiet or args.verbose) as progress:
-        outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in planners()}
-    rows = [compare_row(m, o.plan, o.verification, o.info["run_time_s"]) for m, o in outcomes.items()]
+        outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in _methods()}
+    rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
     if not args.quiet:
         samples = len(problem.demand.grid(problem.rate_hz))
         print(f"{problem.name}: {samples} samples at {problem.rate_hz:g} Hz")
@@ -281,6 +275,9 @@ def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN
         s = plan.solver
         print(f"solver: {s.status} ({s.message}); {s.iterations} iterations, "
               f"setup {s.setup_s:.3f} s, solve {s.solve_s:.3f} s")
+        for h in s.extra.get("handovers", []):
+            print(f"the banded solver stopped ({h['reason']}); IPOPT finished the plan in "
+                  f"{h['ipopt_iterations']} iterations ({h['ipopt_status']})")
     if findings:
         print(findings_text(findings))
     print(limit_table(v))

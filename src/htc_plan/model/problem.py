@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 from pathlib import Path
 
 from .demand import Demand, demand_from_segments, read_demand_csv, read_segments, seat_to_cabin
@@ -10,29 +11,67 @@ from .errors import ProblemError
 from .machine import AXES, Machine, default_machine, find_machine
 from .tomlread import Table, read_toml
 
-METHODS = ("analytic", "limited", "optimal")
-ARM_OFFSET_METHODS = ("reversal", "elliptic")
-SOLVERS = ("banded", "ipopt", "fatrop")
-WARM_STARTS = ("analytic", "limited", "quasi-static")
+
+class Method(StrEnum):
+    """Planners: the paper's analytic inverse kinematics, its limited version, the optimal one."""
+
+    ANALYTIC = "analytic"
+    LIMITED = "limited"
+    OPTIMAL = "optimal"
+
+
+class ArmOffset(StrEnum):
+    """How the analytic planner lowers |G|: by time reversal (ours) or the paper's elliptic series."""
+
+    REVERSAL = "reversal"
+    ELLIPTIC = "elliptic"
+
+
+class Solver(StrEnum):
+    """NLP solvers of the optimal planner."""
+
+    BANDED = "banded"
+    IPOPT = "ipopt"
+    FATROP = "fatrop"
+
+
+class WarmStart(StrEnum):
+    """First guesses of the optimal planner."""
+
+    ANALYTIC = "analytic"
+    LIMITED = "limited"
+    QUASI_STATIC = "quasi-static"
+
+
+METHODS = tuple(Method)
+ARM_OFFSET_METHODS = tuple(ArmOffset)
+SOLVERS = tuple(Solver)
+WARM_STARTS = tuple(WarmStart)
+_ENUMS = {"method": Method, "arm_offset": ArmOffset, "solver": Solver, "warm_start": WarmStart}
 
 
 @dataclass(frozen=True)
 class PlannerSettings:
     """How to plan. Times in s; weights on the (x, y, z) squared G error."""
 
-    method: str = "optimal"
-    arm_offset: str = "reversal"
+    method: Method = Method.OPTIMAL
+    arm_offset: ArmOffset = ArmOffset.REVERSAL
     control_dt_s: float = 0.05
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     regularisation: float = 1e-6
-    solver: str = "banded"
-    warm_start: str = "analytic"
+    solver: Solver = Solver.BANDED
+    warm_start: WarmStart = WarmStart.ANALYTIC
     max_iter: int = 500
     tol: float = 1e-10
     time_limit_s: float | None = None
 
+    def __post_init__(self) -> None:
+        for name, kind in _ENUMS.items():  # the same spellings in TOML, on the command line and in JSON
+            object.__setattr__(self, name, kind(getattr(self, name)))
+
     def as_dict(self) -> dict[str, object]:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+        return {k: (list(v) if isinstance(v, tuple) else str(v) if isinstance(v, StrEnum) else v)
+                for k, v in self.__dict__.items()}
 
 
 @dataclass(frozen=True)

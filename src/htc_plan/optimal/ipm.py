@@ -1,13 +1,17 @@
 """A primal-dual interior-point method for NLPs whose terms each see one window of variables.
 
-Problem: minimise Σ_k f_k(z_k) subject to lo <= d_k(z_k) <= hi, where z_k = y[b·k : b·k + 3b] is
-the k-th window of the variable vector y and the first 2b variables are fixed. With slacks on
-every finite bound and the slacks and multipliers eliminated, each Newton step is one symmetric
-banded system (half-bandwidth 3b − 1) solved by banded Cholesky in O(N); a failed factorisation
-means the Hessian is not convex there, and it is regularised as IPOPT does (δ·I, δ raised until
-it factorises). Mehrotra's predictor-corrector sets the barrier parameter; steps keep a fraction
-of the distance to the bounds and pass IPOPT's filter on (constraint violation, objective).
-Units: whatever the stage functions use (spline scales everything to O(1)).
+Problem: minimise Σ_k f_k(z_k) subject to lo <= d_k(z_k) <= hi, where z_k = y[b·k : b·k + w] is
+the k-th window of the variable vector y (block size b and window w are data of a `Structure`)
+and the leading variables are fixed. With slacks on every finite bound and the slacks and
+multipliers eliminated, each Newton step is one symmetric banded system (half-bandwidth w − 1)
+solved by banded Cholesky in O(N); a failed factorisation means the Hessian is not convex there,
+and it is regularised as IPOPT does (δ·I, δ raised until it factorises). Mehrotra's
+predictor-corrector sets the barrier parameter; steps keep a fraction of the distance to the
+bounds and pass IPOPT's filter on (constraint violation, barrier objective). Bounds are relaxed
+by IPOPT's 1e-8 (relative), so a row with lo = hi is an equality the slacks can straddle.
+Termination is scaled as IPOPT's (large multipliers scale the dual and complementarity tests).
+Nothing is printed: each iteration goes to a callback. Units: whatever the stage functions use
+(the spline form scales everything to O(1)).
 """
 
 from __future__ import annotations
@@ -16,22 +20,62 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
-from .spline import NB, WINDOW, StageFunctions
+from .status import SolverStatus
 
 TAU_MIN = 0.99  # fraction-to-boundary
 ARMIJO = 1e-4
 GAMMA_THETA, GAMMA_F = 1e-5, 1e-8  # filter margins (IPOPT's defaults)
 MAX_BACKTRACKS = 30
 SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
-DELTA_MIN, DELTA_MAX = 1e-8, 1e20 # Hessian regularisation
+DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
 KAPPA_SIGMA = 1e10
 DIVERGING = 1e12  # a barrier parameter or a scaled variable beyond this ends the solve
 SIGMA_INFEASIBLE, INFEASIBLE = 0.1, 1e-3  # least centring while some scaled residual exceeds INFEASIBLE
 STEP_MAX, STEP_TRIES, DELTA_STEP = 2.0, 8, 1e-4  # longest step (scaled variables) before regularising
+BOUND_RELAX = 1e-8  # IPOPT's bound_relax_factor
+S_MAX = 100.0  # IPOPT's s_max: larger mean multipliers scale the dual and complementarity tests
+STALL_ITERATIONS, STALL_STEP = 8, 1e-6  # so many steps this short with the rows still broken: infeasible
+
+
+@dataclass(frozen=True)
+class Structure:
+    """Where the windows sit: window k is y[block·k : block·k + window]; the first `fixed` stay."""
+
+    block: int
+    window: int
+    fixed: int
+
+
+class WindowFunctions(Protocol):
+    """Evaluators over N windows Z (N, window) and parameters P (N, npar), numpy in and out:
+    full(Z, P, Y) -> cost (N, 1), grad (N, window), d (N, rows), jac (N, rows·window, each a
+    column-major rows × window block), hess (N, window²) of cost + Σ Y·d; trial(Z, P) -> cost, d.
+    Either may raise FloatingPointError."""
+
+    def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray) -> list[np.ndarray]: ...
+
+    def trial(self, z: np.ndarray, p: np.ndarray) -> list[np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class Iterate:
+    """One iteration, as the callback sees it (scaled units)."""
+
+    iteration: int
+    objective: float
+    primal: float
+    dual: float
+    mu: float
+    delta: float
+
+    def line(self) -> str:
+        return (f"{self.iteration:4d}  f {self.objective:.8e}  pr {self.primal:.2e}  du {self.dual:.2e}  "
+                f"mu {self.mu:.2e}  δ {self.delta:.1e}")
 
 
 @dataclass(frozen=True)
@@ -39,39 +83,50 @@ class IpmResult:
     """What the solver hands back: the full variable vector and how it got there."""
 
     y: np.ndarray
-    success: bool
-    status: str
+    status: SolverStatus
     iterations: int
     objective: float
     primal_infeasibility: float
     dual_infeasibility: float
     complementarity: float
 
+    @property
+    def success(self) -> bool:
+        return self.status is SolverStatus.SUCCEEDED
+
 
 @dataclass(frozen=True)
 class _Layout:
-    """Where the windows sit and which bounds exist."""
+    """Where the windows sit and which bounds exist (relaxed by BOUND_RELAX)."""
 
-    idx: np.ndarray  # (N, 3b) window indices into y
+    idx: np.ndarray  # (N, window) window indices into y
     n_full: int
     n_fixed: int
+    block: int
     has_l: np.ndarray  # (N, rows)
     has_u: np.ndarray
     lo: np.ndarray  # bounds with 0 where there is none
     hi: np.ndarray
 
     @staticmethod
-    def of(n: int, lo: np.ndarray, hi: np.ndarray) -> _Layout:
+    def of(n: int, lo: np.ndarray, hi: np.ndarray, st: Structure) -> _Layout:
         has_l, has_u = np.isfinite(lo), np.isfinite(hi)
-        return _Layout(NB * np.arange(n)[:, None] + np.arange(WINDOW)[None, :], NB * (n + 2), 2 * NB,
-                       has_l, has_u, np.where(has_l, lo, 0.0), np.where(has_u, hi, 0.0))
+        lo, hi = np.where(has_l, lo, 0.0), np.where(has_u, hi, 0.0)
+        lo = np.where(has_l, lo - BOUND_RELAX * np.maximum(1.0, np.abs(lo)), 0.0)
+        hi = np.where(has_u, hi + BOUND_RELAX * np.maximum(1.0, np.abs(hi)), 0.0)
+        idx = st.block * np.arange(n)[:, None] + np.arange(st.window)[None, :]
+        return _Layout(idx, st.block * (n - 1) + st.window, st.fixed, st.block, has_l, has_u, lo, hi)
+
+    @property
+    def window(self) -> int:
+        return self.idx.shape[1]
 
     def scatter(self, per_window: np.ndarray) -> np.ndarray:
-        """Σ_k of per-window vectors (N, 3b) placed at their windows: a full vector."""
+        """Σ_k of per-window vectors (N, window) placed at their windows: a full vector."""
         out = np.zeros(self.n_full)
-        n = per_window.shape[0]
-        for a in range(3):
-            out[NB * a: NB * a + NB * n] += per_window[:, NB * a: NB * a + NB].ravel()
+        n, b = per_window.shape[0], self.block
+        for a in range(0, self.window, b):
+            out[a: a + b * n].reshape(n, b)[:] += per_window[:, a: a + b]
         return out
 
     def violation(self, d: np.ndarray, s_l: np.ndarray, s_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -94,30 +149,31 @@ class _Point:
 
 
 class _Eval:
-    """Values and derivatives at one point, in per-interval arrays."""
+    """Values and derivatives at one point, in per-window arrays."""
 
-    def __init__(self, fns: StageFunctions, lay: _Layout, par: np.ndarray, pt: _Point) -> None:
+    def __init__(self, fns: WindowFunctions, lay: _Layout, par: np.ndarray, pt: _Point) -> None:
         cost, self.grad, self.d, jac, hess = fns.full(pt.y[lay.idx], par, pt.lam_u - pt.lam_l)
         n, rows = self.d.shape
+        w = lay.window
         self.f = float(cost.sum())
-        self.jac = jac.reshape(n, WINDOW, rows).transpose(0, 2, 1)  # (N, rows, 3b)
-        self.hess = hess.reshape(n, WINDOW, WINDOW)  # of f − Σ (λ_l − λ_u)·d
+        self.jac = jac.reshape(n, w, rows).transpose(0, 2, 1)  # (N, rows, window)
+        self.hess = hess.reshape(n, w, w)  # of f − Σ (λ_l − λ_u)·d
 
 
-def _banded(n_full: int, blocks: np.ndarray) -> np.ndarray:
-    """Upper banded storage (3b, n_full) of Σ_k window blocks (N, 3b, 3b)."""
-    u = WINDOW - 1
-    ab = np.zeros((WINDOW, n_full))
-    n = blocks.shape[0]
-    for a in range(WINDOW):
-        for b in range(a, WINDOW):
-            ab[u + a - b, b: b + NB * n: NB] += blocks[:, a, b]
+def _banded(n_full: int, blocks: np.ndarray, block: int) -> np.ndarray:
+    """Upper banded storage (window, n_full) of Σ_k window blocks (N, window, window) at stride block."""
+    n, w = blocks.shape[0], blocks.shape[1]
+    u = w - 1
+    ab = np.zeros((w, n_full))
+    for a in range(w):
+        for b in range(a, w):
+            ab[u + a - b, b: b + block * n: block] += blocks[:, a, b]
     return ab
 
 
 def _free_band(ab: np.ndarray, n_fixed: int) -> np.ndarray:
     """The band of the free variables: drop the fixed ones' rows and columns."""
-    u = WINDOW - 1
+    u = ab.shape[0] - 1
     out = ab[:, n_fixed:].copy()
     for j in range(min(u, out.shape[1])):  # entries of column j in the rows of fixed variables
         out[: u - j, j] = 0.0
@@ -132,7 +188,7 @@ def _factorise(ab: np.ndarray, delta_last: float, floor: float = 0.0) -> tuple[n
         band[-1] += delta
         try:
             return cholesky_banded(band, lower=False, check_finite=False), delta
-        except LinAlgError:
+        except (LinAlgError, ValueError):
             delta = max(DELTA_MIN, delta_last / 3, floor) if delta == 0.0 else delta * 10
     return None, delta
 
@@ -184,7 +240,7 @@ def _complementarity(lay: _Layout, pt: _Point) -> np.ndarray:
     return np.concatenate([(pt.s_l * pt.lam_l)[lay.has_l], (pt.s_u * pt.lam_u)[lay.has_u]])
 
 
-def _start(fns: StageFunctions, lay: _Layout, par: np.ndarray, y0: np.ndarray, mu0: float) -> _Point:
+def _start(fns: WindowFunctions, lay: _Layout, par: np.ndarray, y0: np.ndarray, mu0: float) -> _Point:
     """Slacks at the constraint values pushed inside, multipliers on the central path of mu0."""
     d0 = fns.trial(y0[lay.idx], par)[1]
     s_l = np.where(lay.has_l, np.maximum(d0 - lay.lo, SLACK_FLOOR), 1.0)
@@ -206,20 +262,20 @@ def _barrier(lay: _Layout, f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float
 
 
 class _Filter:
-    """IPOPT's filter line search on (θ = ‖r_p‖₁, barrier objective φ_μ); its entries hold for one
-    barrier parameter and are dropped when it changes."""
+    """IPOPT's filter line search: a step passes the Armijo test on the barrier objective φ_μ, or
+    reduces the violation θ = ‖r_p‖₁ or φ_μ, and must be acceptable to the filter. Under Mehrotra's
+    free barrier parameter μ moves every iteration, so φ_μ of two iterations do not compare; the
+    filter's entries are kept on (θ, objective f) instead, as IPOPT's free-mode filter keeps them,
+    and hold for the whole solve."""
 
     def __init__(self) -> None:
         self.entries: list[tuple[float, float]] = []
-        self.mu = math.nan
         self.theta_max: float | None = None
 
-    def search(self, fns: StageFunctions, lay: _Layout, par: np.ndarray, nt: _Newton, st: _Point,
+    def search(self, fns: WindowFunctions, lay: _Layout, par: np.ndarray, nt: _Newton, st: _Point,
                alpha: float, mu: float) -> float | None:
         """The accepted primal step length along st from at most alpha, or None."""
         pt = nt.pt
-        if mu != self.mu:
-            self.entries, self.mu = [], mu
         phi0 = _barrier(lay, nt.ev.f, pt.s_l, pt.s_u, mu)
         theta0 = float(np.abs(nt.r_l).sum() + np.abs(nt.r_u).sum())
         if self.theta_max is None:
@@ -228,18 +284,23 @@ class _Filter:
             (st.s_l[lay.has_l] / pt.s_l[lay.has_l]).sum() + (st.s_u[lay.has_u] / pt.s_u[lay.has_u]).sum())
         for _ in range(MAX_BACKTRACKS):
             s_l, s_u = pt.s_l + alpha * st.s_l, pt.s_u + alpha * st.s_u
-            cost, d = fns.trial((pt.y + alpha * st.y)[lay.idx], par)
-            phi = _barrier(lay, float(cost.sum()), s_l, s_u, mu)
+            try:
+                cost, d = fns.trial((pt.y + alpha * st.y)[lay.idx], par)
+            except FloatingPointError:  # a trial point where the functions fail: step back
+                alpha *= 0.5
+                continue
+            f = float(cost.sum())
+            phi = _barrier(lay, f, s_l, s_u, mu)
             r_l, r_u = lay.violation(d, s_l, s_u)
             theta = float(np.abs(r_l).sum() + np.abs(r_u).sum())
             if (math.isfinite(phi) and math.isfinite(theta) and theta <= self.theta_max
-                    and all(theta < th or phi < ph for th, ph in self.entries)):
+                    and all(theta < th or f < fh for th, fh in self.entries)):
                 f_type = slope < 0 and (theta0 == 0 or math.log(alpha) + 2.3 * math.log(-slope)
                                         > 1.1 * math.log(theta0))  # α·(−slope)^2.3 > θ^1.1
                 if f_type and phi <= phi0 + ARMIJO * alpha * slope:
                     return alpha
                 if not f_type and (theta <= (1 - GAMMA_THETA) * theta0 or phi <= phi0 - GAMMA_F * theta0):
-                    self.entries.append(((1 - GAMMA_THETA) * theta0, phi0 - GAMMA_F * theta0))
+                    self.entries.append(((1 - GAMMA_THETA) * theta0, nt.ev.f - GAMMA_F * theta0))
                     return alpha
             alpha *= 0.5
         return None
@@ -263,48 +324,61 @@ def _predictor_corrector(nt: _Newton, m: int, mu: float, tol: float, infeasible:
     return st, target, ap, ad
 
 
-def solve(fns: StageFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-          max_iter: int = 200, tol: float = 1e-10, mu0: float = 1e-3, deadline: float = math.inf,
-          on_iteration: Callable[[int, float], None] | None = None, verbose: bool = False) -> IpmResult:
-    """Solve from y0 (full vector; its first 2·NB entries stay fixed) with bounds lo, hi (N, rows).
+def _scaling(lay: _Layout, pt: _Point) -> float:
+    """IPOPT's s_d (= s_c here, every multiplier belongs to a bound): 1, or the mean multiplier / S_MAX."""
+    count = int(lay.has_l.sum() + lay.has_u.sum())
+    total = float(np.abs(pt.lam_l).sum() + np.abs(pt.lam_u).sum())
+    return max(S_MAX, total / max(count, 1)) / S_MAX
 
-    Converged when the constraint residual is below 10·tol, the dual residual below 100·tol and
-    every complementarity product below tol (all in the stage functions' scaled units)."""
-    lay = _Layout.of(par.shape[0], lo, hi)
-    pt = _start(fns, lay, par, y0, mu0)
-    ev = _Eval(fns, lay, par, pt)
+
+def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+          structure: Structure, max_iter: int = 200, tol: float = 1e-10, mu0: float = 1e-3,
+          deadline: float = math.inf, callback: Callable[[Iterate], None] | None = None) -> IpmResult:
+    """Solve from y0 (the full vector; its first structure.fixed entries stay) with bounds lo, hi
+    (N, rows), ±inf where a row has none.
+
+    Converged when the constraint residual is below 10·tol, the dual residual below 100·tol·s and
+    every complementarity product below tol·s, s being IPOPT's multiplier scaling (all in the
+    stage functions' scaled units). A failure is a status, never an exception."""
+    lay = _Layout.of(par.shape[0], lo, hi, structure)
+    it, p_inf, d_inf, c_inf, f = 0, math.inf, math.inf, math.inf, math.nan
+    try:
+        pt = _start(fns, lay, par, y0, mu0)
+        ev = _Eval(fns, lay, par, pt)
+    except FloatingPointError:
+        return IpmResult(y0.copy(), SolverStatus.INVALID_NUMBER, 0, f, p_inf, d_inf, c_inf)
     filt = _Filter()
-    delta = 0.0
-    status, it, p_inf, d_inf, c_inf = "Maximum_Iterations_Exceeded", 0, math.inf, math.inf, math.inf
+    delta, short_steps = 0.0, 0
+    status = SolverStatus.MAX_ITERATIONS
     for it in range(max_iter + 1):
+        f = ev.f
         r_l, r_u = lay.violation(ev.d, pt.s_l, pt.s_u)
         r_d = dual_residual(lay, ev, pt)
         comp = _complementarity(lay, pt)
         mu = float(comp.mean()) if comp.size else 0.0
-        p_inf = float(max(np.abs(r_l).max(), np.abs(r_u).max()))
-        d_inf = float(np.abs(r_d).max())
+        p_inf = float(max(np.abs(r_l).max(initial=0.0), np.abs(r_u).max(initial=0.0)))
+        d_inf = float(np.abs(r_d).max(initial=0.0))
         c_inf = float(comp.max()) if comp.size else 0.0
-        if not all(map(math.isfinite, (ev.f, p_inf, d_inf, c_inf))):
-            status = "Invalid_Number_Detected"
+        if not all(map(math.isfinite, (f, p_inf, d_inf, c_inf))):
+            status = SolverStatus.INVALID_NUMBER
             break
         if mu > DIVERGING or np.abs(pt.y).max() > DIVERGING:
-            status = "Diverging_Iterates"
+            status = SolverStatus.DIVERGING
             break
-        if verbose:
-            print(f"{it:4d}  f {ev.f:.8e}  pr {p_inf:.2e}  du {d_inf:.2e}  mu {mu:.2e}  δ {delta:.1e}")
-        if on_iteration is not None:
-            on_iteration(it, ev.f)
-        if p_inf <= 10 * tol and d_inf <= 100 * tol and c_inf <= tol:
-            status = "Solve_Succeeded"
+        if callback is not None:
+            callback(Iterate(it, f, p_inf, d_inf, mu, delta))
+        scale = _scaling(lay, pt)
+        if p_inf <= 10 * tol and d_inf <= 100 * tol * scale and c_inf <= tol * scale:
+            status = SolverStatus.SUCCEEDED
             break
         if it == max_iter:
             break
         if time.perf_counter() > deadline:
-            status = "Maximum_WallTime_Exceeded"
+            status = SolverStatus.TIME_LIMIT
             break
         sig = np.where(lay.has_l, pt.lam_l / pt.s_l, 0.0) + np.where(lay.has_u, pt.lam_u / pt.s_u, 0.0)
         blocks = ev.hess + np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * sig[:, :, None])
-        ab = _free_band(_banded(lay.n_full, blocks), lay.n_fixed)
+        ab = _free_band(_banded(lay.n_full, blocks, lay.block), lay.n_fixed)
         floor = 0.0
         for _ in range(STEP_TRIES):  # a step far beyond the scaled unit: regularise towards gradient steps
             chol, delta = _factorise(ab, delta, floor)
@@ -312,18 +386,24 @@ def solve(fns: StageFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, 
                 break
             nt = _Newton(lay, ev, pt, chol, (r_l, r_u, r_d))
             st, target, ap, ad = _predictor_corrector(nt, comp.size, mu, tol, p_inf > INFEASIBLE)
-            if np.abs(st.y).max() <= STEP_MAX:
+            if np.abs(st.y).max(initial=0.0) <= STEP_MAX:
                 break
             floor = max(10 * delta, DELTA_STEP)
         if chol is None:
-            status = "Regularisation_Failed"
+            status = SolverStatus.REGULARISATION_FAILED
             break
         alpha = filt.search(fns, lay, par, nt, st, ap, target)
         if alpha is None:
-            status = "Line_Search_Failed"
+            status = SolverStatus.LINE_SEARCH_FAILED
             break
-        if verbose:
-            print(f"      step {alpha:.2e} of {ap:.2e}, dual {ad:.2e}, barrier target {target:.1e}")
+        short_steps = short_steps + 1 if (alpha < STALL_STEP and p_inf > INFEASIBLE) else 0
+        if short_steps >= STALL_ITERATIONS:
+            status = SolverStatus.INFEASIBLE
+            break
         pt = _safeguarded(lay, pt.moved(st, alpha, ad), target)
-        ev = _Eval(fns, lay, par, pt)
-    return IpmResult(pt.y, status == "Solve_Succeeded", status, it, ev.f, p_inf, d_inf, c_inf)
+        try:
+            ev = _Eval(fns, lay, par, pt)
+        except FloatingPointError:
+            status = SolverStatus.INVALID_NUMBER
+            break
+    return IpmResult(pt.y, status, it, f, p_inf, d_inf, c_inf)

@@ -1,4 +1,4 @@
-"""The optimal planner's NLP with its shooting constraints solved in closed form.
+"""The spline form of the declared problem: its shooting constraints solved in closed form.
 
 The joints are chains of integrators driven by piecewise-constant inputs, so each integrated
 quantity (arm speed ψ̇, roll φ, pitch θ) is a C¹ quadratic spline on the control grid: exactly
@@ -10,8 +10,8 @@ coefficients c_0 … c_{N+1} (per joint), interval k [t_k, t_{k+1}] sees only c_
 
 The shooting equations hold identically, the initial state fixes c_0 and c_1, and every cost and
 constraint term of interval k depends on one window of 9 coefficients: the Newton matrix of the
-remaining 3N unknowns is banded (half-bandwidth 8) and symmetric. Objective and limits are those
-of `shooting` (the same node-based tracking cost, regularisation and scaled limits).
+remaining 3N unknowns is banded (half-bandwidth 8) and symmetric. Cost and limit rows are the
+declared ones (`declaration.stage`), evaluated on the node states and input of each window.
 """
 
 from __future__ import annotations
@@ -21,21 +21,19 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..model.kinematics import cabin_g, cabin_g_rate
 from ..model.machine import Machine
 from .compiled import compiled
-from .shooting import NX, input_limits, scales, value_ranges
+from .declaration import NDATA, NPAR, NX, ROWS, data, limits, scaled_rows, stage, state_scale, unpack
+from .ipm import Structure
 
 NB = 3  # coefficients per knot: arm speed, roll, pitch
 WINDOW = 3 * NB  # coefficients one interval sees
-ROWS = 16  # constraint rows of one interval: onset at both ends (6), G range (3), node bounds (4), inputs (3)
-NPAR = 8  # parameters of one interval: G_ref at both ends (6), the two nodes' cost weights (s)
+STRUCTURE = Structure(block=NB, window=WINDOW, fixed=2 * NB)  # the initial state fixes c_0 and c_1
 
 
 def coefficient_scale(m: Machine) -> np.ndarray:
     """Physical coefficient = scale × variable, per joint (rad/s, rad, rad)."""
-    sc = scales(m)
-    return sc.x[[0, 2, 4]]
+    return state_scale(m)[[0, 2, 4]]
 
 
 def _window_states(zc: ca.SX, h: float) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -103,76 +101,43 @@ def stage_functions(m: Machine, n: int, h: float, weights: tuple[float, float, f
                     ) -> StageFunctions:
     """The cost, limits and derivatives of one interval, evaluated over n intervals, as compiled
     code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise. The
-    machine, grid step, weights and regularisation enter as data (constants), so one compiled
-    library serves every problem."""
+    machine, grid step, weights and regularisation enter as data (declaration.data), so one
+    compiled library serves every problem."""
     full, trial = stage_casadi()
-    k = constants(m, h, weights, reg)
+    k = data(m, h, weights, reg)
     return StageFunctions(Buffered(compiled(full), n, [k]), Buffered(compiled(trial), n, [k]))
 
 
-def constants(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> np.ndarray:
-    """The data of the stage functions: h (s), weights, regularisation, arm length (m), gravity
-    (m/s²), onset limits (g/s), state and input scales."""
-    sc = scales(m)
-    onset = [ax.max_onset for ax in m.axes]
-    return np.concatenate([[h], weights, [reg, m.arm_length_m, m.gravity_m_per_s2], onset, sc.x, sc.u])
-
-
-NCONST = 19
+def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The declared cost and scaled limit rows of one interval from its 9 scaled coefficients."""
+    c = unpack(k)
+    cs = ca.vertcat(c.x_scale[0], c.x_scale[2], c.x_scale[4])
+    x0, x1, u = _window_states(z * ca.repmat(cs, 3, 1), c.h)
+    s = stage(x0, u, x1, p, c)
+    return s.cost, scaled_rows(s)
 
 
 def stage_casadi() -> tuple[ca.Function, ca.Function]:
-    """full(z, p, y, k) and trial(z, p, k) of one interval as casadi SX functions, k = constants()."""
-    k = ca.SX.sym("k", NCONST)
-    h, w, reg, d, g, onset, sx, su = k[0], k[1:4], k[4], k[5], k[6], k[7:10], k[10:16], k[16:19]
+    """full(z, p, y, k) and trial(z, p, k) of one interval as casadi SX functions, k = declaration.data()."""
+    k = ca.SX.sym("k", NDATA)
     z = ca.SX.sym("z", WINDOW)
     p = ca.SX.sym("p", NPAR)
-    cs = ca.vertcat(sx[0], sx[2], sx[4])
-    x0, x1, u = _window_states(z * ca.repmat(cs, 3, 1), h)
-    g0 = ca.vertcat(*cabin_g(x0[0], x0[1], x0[2], x0[4], d, g))
-    g1 = ca.vertcat(*cabin_g(x1[0], x1[1], x1[2], x1[4], d, g))
-    rate0 = ca.vertcat(*cabin_g_rate(x0[0], x0[1], u[0], x0[2], x0[3], x0[4], x0[5], d, g))
-    rate1 = ca.vertcat(*cabin_g_rate(x1[0], x1[1], u[0], x1[2], x1[3], x1[4], x1[5], d, g))
-    e0, e1 = g0 - p[0:3], g1 - p[3:6]
-    v = u / su
-    cost = p[6] * ca.dot(w, e0 * e0) + p[7] * ca.dot(w, e1 * e1) + reg * h * ca.dot(v, v)
-    nodes = ca.vertcat(x1[0] / sx[0], x1[1] / sx[1], x1[2], x1[4])
-    rows = ca.vertcat(rate0 / onset, rate1 / onset, g1, nodes, v)
+    cost, rows = _stage_terms(z, p, k)
     y = ca.SX.sym("y", ROWS)
-    lag = cost + ca.dot(y, rows)
     jac = ca.jacobian(rows, z)
-    hess = ca.hessian(lag, z)[0]
+    hess = ca.hessian(cost + ca.dot(y, rows), z)[0]
     full = ca.Function("stage_full", [z, p, y, k], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
                                                     ca.vec(ca.densify(hess))])
     trial = ca.Function("stage_trial", [z, p, k], [cost, rows])
     return full, trial
 
 
-def row_bounds(m: Machine, factor: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bounds of the 16 rows of an interval, each limit times its factor
-    (factors in the order of optimal.N_FACTORS)."""
-    f = factor * margin
-    sc = scales(m)
-    rng = value_ranges(m) * f[[9, 10, 11], None]
-    amax = m.arm.max_acceleration * f[6] / sc.x[1]
-    ulim = input_limits(m) * np.array([1.0, f[7], f[8]]) / sc.u
-    hi = np.concatenate([np.tile(f[:3], 2), [ax.max_g for ax in m.axes] * f[3:6],
-                         [rng[0, 1] / sc.x[0], amax, rng[1, 1], rng[2, 1]], ulim])
-    lo = np.concatenate([-np.tile(f[:3], 2), [ax.min_g for ax in m.axes] * f[3:6],
-                         [rng[0, 0] / sc.x[0], -amax, rng[1, 0], rng[2, 0]], -ulim])
-    return lo, hi
-
-
-def stage_parameters(par: np.ndarray) -> np.ndarray:
-    """Per-interval parameters (N, 8) from per-node G_ref and trapezoid weights (N+1, 4): each node's
-    cost is counted once, by the interval it starts, the last node by the last interval."""
-    n = len(par) - 1
-    out = np.zeros((n, NPAR))
-    out[:, 0:3] = par[:-1, :3]
-    out[:, 3:6] = par[1:, :3]
-    out[:, 6] = par[:-1, 3]
-    out[-1, 7] = par[-1, 3]
-    return out
+def stage_function(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> ca.Function:
+    """stage(z, p) -> (cost, rows) of one interval with this problem's data, for a casadi NLP
+    of the spline form (assembly.window_nlp): what IPOPT solves when the banded method stops."""
+    z, p = ca.SX.sym("z", WINDOW), ca.SX.sym("p", NPAR)
+    cost, rows = _stage_terms(z, p, ca.SX(ca.DM(data(m, h, weights, reg))))
+    return ca.Function("spline_stage", [z, p], [cost, rows])
 
 
 def coefficients_from_states(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
@@ -198,21 +163,25 @@ def states_and_inputs(m: Machine, c: np.ndarray, h: float) -> tuple[np.ndarray, 
     return x, u
 
 
-TRACK_TIME_S = 0.2  # time constant of the warm start's tracking of its guess
+TRACK_TIME_S = 0.2  # time constant of the warm start's tracking of its guess, at least
+TRACK_STEPS = 2.0  # control intervals per time constant: the discrete tracker is stable below 1
 TRACK_SHARE = 0.95  # share of each joint limit the tracking may use
 
 
 def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     """Scaled coefficients (N+2, 3) of splines that follow node states x (N+1, 6) from x[0], with
     values clipped into the joint ranges and inputs and rates inside the joint limits: a critically
-    damped tracker per joint (time constant TRACK_TIME_S), its input clipped to TRACK_SHARE of the
-    limits. A warm start whose linear limit rows hold strictly, which an interior-point method
-    needs: a guess that breaks them (the analytic plan's corner accelerations) leaves slacks at
-    their bounds with the rows still broken."""
-    kp, kd = 1.0 / TRACK_TIME_S**2, 2.0 / TRACK_TIME_S
-    umax = TRACK_SHARE * input_limits(m)
-    rmax = TRACK_SHARE * np.array([m.arm.max_acceleration, np.inf, np.inf])
-    ranges = TRACK_SHARE * value_ranges(m)
+    damped tracker per joint (time constant TRACK_TIME_S, or TRACK_STEPS intervals on a coarser
+    grid: with the input held over an interval it is stable only for h below the time constant),
+    its input clipped to TRACK_SHARE of the limits. A warm start whose linear limit rows hold
+    strictly, which an interior-point method needs: a guess that breaks them (the analytic plan's
+    corner accelerations) leaves slacks at their bounds with the rows still broken."""
+    tc = max(TRACK_TIME_S, TRACK_STEPS * h)
+    kp, kd = 1.0 / tc**2, 2.0 / tc
+    lim = limits(m)
+    umax = TRACK_SHARE * np.array([lim[j][1] for j in ("arm.jerk", "roll.acceleration", "pitch.acceleration")])
+    rmax = TRACK_SHARE * np.array([lim["arm.acceleration"][1], np.inf, np.inf])
+    ranges = TRACK_SHARE * np.array([lim[j] for j in ("arm.speed", "roll.angle", "pitch.angle")])
     n = len(x) - 1
     c = np.empty((n + 2, NB))
     for j, (pcol, rcol) in enumerate(((0, 1), (2, 3), (4, 5))):

@@ -6,8 +6,8 @@ import math
 
 from .. import __version__
 from ..checks.diagnose import Finding
+from ..checks.outcome import Outcome
 from ..checks.verify import LimitCheck, Verification, deviations
-from ..model.plan import Plan
 from ..model.problem import Problem
 
 
@@ -72,16 +72,9 @@ def demand_text(problem: Problem) -> str:
     return "\n".join(lines)
 
 
-def summary(
-    problem: Problem,
-    plan: Plan,
-    verification: Verification,
-    findings: tuple[Finding, ...],
-    exit_code: int,
-    run_time_s: float,
-) -> dict[str, object]:
+def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, object]:
     """The contents of summary.json (a public format: extend, never rename)."""
-    solver_ok = plan.solver.success if plan.solver is not None else True
+    plan, verification, findings = result.plan, result.verification, result.findings
     return {
         "htc_plan_version": __version__,
         "problem": problem.source,
@@ -90,8 +83,8 @@ def summary(
         "method": plan.method,
         "rate_hz": problem.rate_hz,
         "settings": {**problem.settings.as_dict(), **plan.settings, "method": plan.method},
-        "success": bool(verification.ok and solver_ok and not findings),
-        "exit_code": exit_code,
+        "success": result.success,
+        "exit_code": result.code,
         "demand": {
             "duration_s": problem.demand.duration_s,
             "samples": len(plan.t),
@@ -108,14 +101,15 @@ def summary(
     }
 
 
-def compare_row(method: str, plan: Plan, v: Verification, run_time_s: float) -> dict[str, object]:
+def compare_row(method: str, result: Outcome, run_time_s: float) -> dict[str, object]:
     """One planner's line of the comparison."""
+    v = result.verification
     return {
         "method": method,
         "tracking": {e.axis: {"rms": e.rms, "max": e.max} for e in v.tracking},
         "violated": [c.name for c in v.violated],
         "binding": [c.name for c in v.binding],
-        "solver_success": plan.solver.success if plan.solver is not None else True,
+        "solver_success": result.solver_ok,
         "run_time_s": run_time_s,
     }
 

@@ -36,6 +36,7 @@ from ..model.kinematics import arm_frame_g
 from ..model.machine import Machine
 from ..model.plan import Plan, SolverReport, make_plan
 from ..model.problem import Problem
+from .base import Hooks
 
 K_M1 = float(ellipkinc(np.pi / 2, -1.0))  # quarter period of sn(u, m = -1), 1.31103
 
@@ -158,7 +159,7 @@ def backward_rates(angle: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return rate, acc
 
 
-def plan_analytic(problem: Problem) -> Plan:
+def plan_analytic(problem: Problem, hooks: Hooks | None = None) -> Plan:
     """The paper's inverse kinematics on the problem's output grid."""
     start = time.perf_counter()
     m, dt = problem.machine, problem.dt

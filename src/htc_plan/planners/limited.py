@@ -31,6 +31,7 @@ from ..model.machine import Machine
 from ..model.plan import Plan, make_plan
 from ..model.problem import Problem
 from .analytic import plan_analytic, with_report
+from .base import Hooks
 
 
 def arm_limits(m: Machine, g_ref: np.ndarray) -> tuple[np.ndarray, float]:
@@ -41,7 +42,7 @@ def arm_limits(m: Machine, g_ref: np.ndarray) -> tuple[np.ndarray, float]:
     return dominant * g / (2.0 * d), min(m.gx.max_onset, m.gz.max_onset) * g / d
 
 
-def plan_limited(problem: Problem) -> Plan:
+def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
     """The analytic targets followed under the machine's limits with ruckig."""
     start = time.perf_counter()
     m, dt = problem.machine, problem.dt

@@ -1,0 +1,280 @@
+"""Solver back-ends of the optimal planner, one call shape: solve(task, x, u, factors) -> Solution.
+
+- Banded: the spline form by the banded interior-point method (ipm); when it stops short,
+  `continue_with_ipopt` hands its last point to IPOPT on the same spline NLP.
+- Shooting: the multiple-shooting form by IPOPT or fatrop (casadi's nlpsol).
+Each back-end is built once per structure (machine, grid, weights, options) and cached.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from ..model.machine import Machine
+from ..model.problem import Solver
+from . import ipm, shooting, spline
+from .assembly import WindowNLP, window_nlp
+from .declaration import NX, bounds, control_scale, state_scale
+from .grid import Grid
+from .status import SolverStatus
+
+
+@dataclass(frozen=True)
+class Task:
+    """One problem on one grid: what a back-end needs besides its structure."""
+
+    grid: Grid
+    k: np.ndarray  # declaration data
+    par: np.ndarray  # (N, NPAR) stage parameters
+    x0: np.ndarray  # initial state (physical)
+    deadline: float = math.inf
+    on_iteration: Callable[[int, float], None] | None = None
+    on_log: Callable[[str], None] | None = None
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solve's point in physical units and how it ended."""
+
+    x: np.ndarray  # node states (N+1, 6)
+    u: np.ndarray  # controls (N, 3)
+    objective: float
+    status: SolverStatus
+    iterations: int
+    solve_s: float
+    y: np.ndarray | None = None  # the spline coefficients (scaled), where the back-end has them
+
+    @property
+    def converged(self) -> bool:
+        return self.status.converged
+
+
+@dataclass(frozen=True)
+class Options:
+    """Solver options that shape a back-end (and so its cache key)."""
+
+    solver: Solver
+    max_iter: int
+    tol: float
+    time_limit_s: float | None
+    verbose: bool
+
+
+class _Iterations(ca.Callback):
+    """IPOPT's per-iteration hook: hands (iteration, objective) to whoever listens now."""
+
+    def __init__(self, nx: int, ng: int, npar: int) -> None:
+        ca.Callback.__init__(self)
+        self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": npar, "lam_p": npar, "f": 1}
+        self.listener: Callable[[int, float], None] | None = None
+        self.count = 0
+        self.construct("iterations", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.sizes.get(ca.nlpsol_out(i), 0), 1)
+
+    def eval(self, arg: list) -> list:  # noqa: ANN001
+        self.count += 1
+        if self.listener is not None:
+            self.listener(self.count, float(arg[ca.nlpsol_out().index("f")]))
+        return [0]
+
+
+class _Nlpsol:
+    """casadi's nlpsol on a window NLP, quiet unless verbose, interruptible, with iteration hook."""
+
+    def __init__(self, nlp: WindowNLP, solver: Solver, o: Options, fatrop_structure: dict | None = None) -> None:
+        opts: dict[str, object] = {"print_time": False, "error_on_fail": False}
+        limit = {"max_wall_time": o.time_limit_s} if o.time_limit_s else {}
+        self.hook = None
+        if solver is Solver.IPOPT:
+            opts["ipopt"] = {"max_iter": o.max_iter, "tol": o.tol, "print_level": 5 if o.verbose else 0, "sb": "yes",
+                             "mu_strategy": "adaptive", "constr_viol_tol": 1e-9, **limit}
+            opts.update(nlp.functions)
+            self.hook = _Iterations(int(nlp.w.shape[0]), int(nlp.g.shape[0]), int(nlp.par.shape[0]))
+            opts["iteration_callback"] = self.hook
+        else:  # fatrop takes the derivative functions through casadi's function cache
+            names = {"jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f", "hess_lag": "nlp_hess_l"}
+            opts["cache"] = {names[k]: fn for k, fn in nlp.functions.items()}
+            opts.update(structure_detection="manual", **(fatrop_structure or {}))
+            opts["fatrop"] = {"max_iter": o.max_iter, "tol": o.tol, "print_level": 10 if o.verbose else 0, **limit}
+        self.fn = ca.nlpsol("htc", str(solver), {"x": nlp.w, "p": nlp.par, "f": nlp.f, "g": nlp.g}, opts)
+        self.verbose = o.verbose
+        self.n_vars, self.n_cons = int(nlp.w.shape[0]), int(nlp.g.shape[0])
+
+    def __call__(self, task: Task, w0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
+                 ubg: np.ndarray) -> tuple[np.ndarray, float, SolverStatus, int, float]:
+        start = time.perf_counter()
+        if self.hook is not None:
+            self.hook.count, self.hook.listener = 0, task.on_iteration
+        try:
+            with quiet(not self.verbose), _interruptible() as interrupted:
+                res = self.fn(x0=w0, p=task.par.ravel(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        finally:
+            if self.hook is not None:
+                self.hook.listener = None
+        if interrupted:  # casadi turns Ctrl-C into a failed solve; make it an interrupt again
+            raise KeyboardInterrupt
+        stats = dict(self.fn.stats())
+        return (np.asarray(res["x"]).ravel(), float(res["f"]), SolverStatus.of(stats),
+                int(stats.get("iter_count", 0) or 0), time.perf_counter() - start)
+
+
+class Shooting:
+    """The multiple-shooting form by IPOPT or fatrop."""
+
+    def __init__(self, m: Machine, grid: Grid, weights: tuple[float, float, float], reg: float, o: Options) -> None:
+        n = grid.n
+        nlp = shooting.build(m, n, grid.h, weights, reg, str(o.solver))
+        structure = {"N": n, "nx": [NX] * (n + 1), "nu": [shooting.NU] * n + [0],
+                     "ng": [shooting.ROWS] * n + [0]}
+        self.nlpsol = _Nlpsol(nlp, o.solver, o, structure)
+        self.xs, self.us = state_scale(m), control_scale(m)
+        self.n_vars, self.n_cons = self.nlpsol.n_vars, self.nlpsol.n_cons
+
+    def solve(self, task: Task, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> Solution:
+        n = task.grid.n
+        w0 = shooting.pack(x, u, self.xs, self.us)
+        lbx, ubx = np.full(len(w0), -np.inf), np.full(len(w0), np.inf)
+        lbx[:NX] = ubx[:NX] = w0[:NX] = task.x0 / self.xs
+        lo, hi = bounds(task.k, factors)
+        gap = np.zeros(NX)
+        lbg, ubg = np.tile(np.concatenate([gap, lo]), n), np.tile(np.concatenate([gap, hi]), n)
+        w, f, status, iters, secs = self.nlpsol(task, w0, lbx, ubx, lbg, ubg)
+        xs, us = shooting.unpack_variables(w, n, self.xs, self.us)
+        return Solution(xs, us, f, status, iters, secs)
+
+
+class Banded:
+    """The spline form by the banded interior-point method, with IPOPT on the same NLP behind it."""
+
+    def __init__(self, m: Machine, grid: Grid, weights: tuple[float, float, float], reg: float, o: Options) -> None:
+        self.m, self.grid, self.weights, self.reg, self.options = m, grid, weights, reg, o
+        self.fns = spline.stage_functions(m, grid.n, grid.h, weights, reg)
+        self.n_vars, self.n_cons = spline.NB * grid.n, spline.ROWS * grid.n
+
+    def solve(self, task: Task, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> Solution:
+        start_x = x.copy()
+        start_x[0] = task.x0
+        c0 = spline.tracked_coefficients(self.m, start_x, task.grid.h)
+        return self.solve_from(task, c0.ravel(), factors)
+
+    def solve_from(self, task: Task, y0: np.ndarray, factors: Mapping[str, float]) -> Solution:
+        lo, hi = (np.tile(b, (task.grid.n, 1)) for b in bounds(task.k, factors))
+        start = time.perf_counter()
+        res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
+                        tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
+        return self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start)
+
+    def continue_with_ipopt(self, task: Task, y: np.ndarray, factors: Mapping[str, float]) -> Solution:
+        """IPOPT on the same spline NLP from the point where the banded method stopped."""
+        nlpsol = _spline_ipopt(self.m, self.grid.n, self.grid.h, self.weights, self.reg, self.options)
+        lbx, ubx = np.full(len(y), -np.inf), np.full(len(y), np.inf)
+        fixed = spline.STRUCTURE.fixed
+        lbx[:fixed] = ubx[:fixed] = y[:fixed]
+        lo, hi = bounds(task.k, factors)
+        w, f, status, iters, secs = nlpsol(task, y, lbx, ubx, np.tile(lo, task.grid.n), np.tile(hi, task.grid.n))
+        return self._solution(w, f, status, iters, secs)
+
+    def _solution(self, y: np.ndarray, f: float, status: SolverStatus, iters: int, secs: float) -> Solution:
+        xs, us = spline.states_and_inputs(self.m, y.reshape(-1, spline.NB), self.grid.h)
+        return Solution(xs, us, f, status, iters, secs, y.copy())
+
+
+@lru_cache(maxsize=4)
+def _spline_ipopt(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float, o: Options
+                  ) -> _Nlpsol:
+    nlp = window_nlp(spline.stage_function(m, h, weights, reg), n, spline.NB, upper_hessian=True)
+    return _Nlpsol(nlp, Solver.IPOPT, Options(Solver.IPOPT, o.max_iter, o.tol, o.time_limit_s, o.verbose))
+
+
+def _ipm_listener(task: Task) -> Callable[[ipm.Iterate], None] | None:
+    if task.on_iteration is None and task.on_log is None:
+        return None
+
+    def listen(it: ipm.Iterate) -> None:
+        if task.on_iteration is not None:
+            task.on_iteration(it.iteration, it.objective)
+        if task.on_log is not None:
+            task.on_log(it.line())
+
+    return listen
+
+
+Backend = Banded | Shooting
+
+
+@lru_cache(maxsize=16)
+def backend(m: Machine, grid: Grid, weights: tuple[float, float, float], reg: float, o: Options) -> Backend:
+    """The back-end of this structure (cached: the demand enters through the Task)."""
+    if o.solver is Solver.BANDED:
+        return Banded(m, grid, weights, reg, o)
+    return Shooting(m, grid, weights, reg, o)
+
+
+@contextlib.contextmanager
+def _interruptible() -> Iterator[list[bool]]:
+    """Record a SIGINT that arrives during a solve (casadi swallows it into a solver failure)."""
+    flag: list[bool] = []
+
+    def handler(signum, frame):  # noqa: ANN001
+        flag.append(True)
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield flag
+        return
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def quiet(on: bool) -> Iterator[None]:
+    """Silence the solver's C-level output (IPOPT's banner, casadi's warnings) unless verbose:
+    what matters of it reaches the user through the SolverReport."""
+    if not on:
+        yield
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        for fd, target in zip(saved, (1, 2), strict=True):
+            os.dup2(fd, target)
+            os.close(fd)

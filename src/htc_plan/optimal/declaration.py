@@ -1,0 +1,219 @@
+"""The optimal-control problem, declared once: states, controls, named cost terms, named limits.
+
+Everything the optimal planner solves is written here, for one control interval [t_k, t_k+h]:
+
+    states   x = (ψ̇, ψ̈, φ, φ̇, θ, θ̇)          arm speed and acceleration, roll, pitch and their rates
+    controls u = (ψ⃛, φ̈, θ̈)                    arm jerk, roll and pitch accelerations (constant on the interval)
+    cost     w_k·|G(x_k) − G_ref,k|²_W + w_k+1·|G(x_k+1) − G_ref,k+1|²_W + ρ·h·|u/u_scale|²
+    limits   every row below, by the name `verify` gives the same limit
+
+The shooting form (`shooting`, for IPOPT and fatrop) and the spline form (`spline`, for the banded
+interior-point method) both call `stage` with the interval's end states and control in their own
+coordinates, and both take their bounds from `bounds`: neither writes a term or a limit of its own.
+The machine, grid step and weights enter as data (`Data`), so compiled code serves every problem.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..model.kinematics import cabin_g, cabin_g_rate
+from ..model.machine import AXES, Machine
+
+NX, NU = 6, 3  # states and controls of one interval
+NPAR = 8  # stage parameters: G_ref at both ends (6), the two nodes' trapezoid weights (s)
+MARGIN = 1 - 1e-6  # bounds shrunk by this: keeps the solver's tolerance and round-off inside
+TRACK_RATE = 2.0  # rad/s, the scale of roll and pitch rates (no machine limit; a typical magnitude)
+
+
+@dataclass(frozen=True)
+class Data:
+    """The numbers of one problem that the stage terms use, as named parts of one vector
+    (casadi symbols when the stage functions are built, floats when packed from a Machine)."""
+
+    h: Any  # control interval (s)
+    weights: Any  # (3,) weights of the squared G error per axis
+    reg: Any  # regularisation ρ of the controls
+    arm_length_m: Any
+    gravity_m_per_s2: Any
+    onset: Any  # (3,) onset limits (g/s)
+    g_low: Any  # (3,) G ranges (g)
+    g_high: Any
+    arm_speed: Any  # rad/s (inf: no limit)
+    arm_acceleration: Any  # rad/s²
+    arm_jerk: Any  # rad/s³
+    roll_acceleration: Any
+    pitch_acceleration: Any
+    roll_range: Any  # (2,) rad (±inf: no limit)
+    pitch_range: Any
+    x_scale: Any  # (6,) physical state = scale × scaled state
+    u_scale: Any  # (3,)
+
+
+SIZES = {"weights": 3, "onset": 3, "g_low": 3, "g_high": 3, "roll_range": 2, "pitch_range": 2,
+         "x_scale": NX, "u_scale": NU}
+NDATA = sum(SIZES.get(f.name, 1) for f in fields(Data))
+
+
+def unpack(k: Any) -> Data:
+    """Data whose parts are slices of the vector k (casadi or numpy)."""
+    parts, i = {}, 0
+    for f in fields(Data):
+        n = SIZES.get(f.name, 1)
+        parts[f.name] = k[i] if f.name not in SIZES else k[i:i + n]
+        i += n
+    return Data(**parts)
+
+
+def pack(d: Data) -> np.ndarray:
+    return np.concatenate([np.atleast_1d(np.asarray(getattr(d, f.name), dtype=float)) for f in fields(Data)])
+
+
+def jerk_bound(m: Machine) -> float:
+    """A numerical safeguard on the arm's jerk (rad/s³), ten times the jerk whose tangential load
+    alone would change G at the fastest onset limit; the onset limits bind long before it."""
+    return 10.0 * max(a.max_onset for a in m.axes) * m.gravity_m_per_s2 / m.arm_length_m
+
+
+def state_scale(m: Machine) -> np.ndarray:
+    return np.array([m.arm.max_speed or 4.0, max(m.arm.max_acceleration, 1e-3), 1.0, TRACK_RATE, 1.0, TRACK_RATE])
+
+
+def control_scale(m: Machine) -> np.ndarray:
+    return np.array([jerk_bound(m), max(m.roll.max_acceleration, 1e-3), max(m.pitch.max_acceleration, 1e-3)])
+
+
+def _range(j: Any) -> tuple[float, float]:
+    return (j.min_angle, j.max_angle) if j.min_angle is not None and j.max_angle is not None else (-np.inf, np.inf)
+
+
+def data(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> np.ndarray:
+    """The data vector of a machine, grid step (s), weights and regularisation."""
+    return pack(Data(
+        h=h, weights=weights, reg=reg, arm_length_m=m.arm_length_m, gravity_m_per_s2=m.gravity_m_per_s2,
+        onset=[a.max_onset for a in m.axes], g_low=[a.min_g for a in m.axes], g_high=[a.max_g for a in m.axes],
+        arm_speed=m.arm.max_speed if m.arm.max_speed is not None else np.inf,
+        arm_acceleration=m.arm.max_acceleration, arm_jerk=jerk_bound(m),
+        roll_acceleration=m.roll.max_acceleration, pitch_acceleration=m.pitch.max_acceleration,
+        roll_range=_range(m.roll), pitch_range=_range(m.pitch), x_scale=state_scale(m), u_scale=control_scale(m)))
+
+
+@dataclass(frozen=True)
+class Row:
+    """One limit row: low <= expr <= high, all divided by scale inside the solver."""
+
+    name: str
+    expr: Any
+    low: Any
+    high: Any
+    scale: Any = 1.0
+
+
+@dataclass(frozen=True)
+class Stage:
+    """What one interval contributes: named cost terms and limit rows."""
+
+    costs: dict[str, Any]
+    rows: tuple[Row, ...]
+
+    @property
+    def cost(self) -> Any:
+        return sum(self.costs.values())
+
+
+def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data) -> Stage:
+    """The interval's cost terms and limit rows from its start and end states and its control
+    (physical units), its parameters p (NPAR) and the problem's data c."""
+    d, g = c.arm_length_m, c.gravity_m_per_s2
+    g0 = ca.vertcat(*cabin_g(x0[0], x0[1], x0[2], x0[4], d, g))
+    g1 = ca.vertcat(*cabin_g(x1[0], x1[1], x1[2], x1[4], d, g))
+    rate0 = cabin_g_rate(x0[0], x0[1], u[0], x0[2], x0[3], x0[4], x0[5], d, g)  # onset at the start
+    rate1 = cabin_g_rate(x1[0], x1[1], u[0], x1[2], x1[3], x1[4], x1[5], d, g)  # and at the end
+    e0, e1, v = g0 - p[0:3], g1 - p[3:6], u / c.u_scale
+    costs = {
+        "tracking": p[6] * ca.dot(c.weights, e0 * e0) + p[7] * ca.dot(c.weights, e1 * e1),  # g²·s
+        "regularisation": c.reg * c.h * ca.dot(v, v),
+    }
+    rows = (
+        *(Row(f"{a}.onset", rate0[i], -c.onset[i], c.onset[i], c.onset[i]) for i, a in enumerate(AXES)),
+        *(Row(f"{a}.onset", rate1[i], -c.onset[i], c.onset[i], c.onset[i]) for i, a in enumerate(AXES)),
+        *(Row(f"{a}.range", g1[i], c.g_low[i], c.g_high[i]) for i, a in enumerate(AXES)),
+        Row("arm.speed", x1[0], -c.arm_speed, c.arm_speed, c.x_scale[0]),
+        Row("arm.acceleration", x1[1], -c.arm_acceleration, c.arm_acceleration, c.x_scale[1]),
+        Row("roll.angle", x1[2], c.roll_range[0], c.roll_range[1]),
+        Row("pitch.angle", x1[4], c.pitch_range[0], c.pitch_range[1]),
+        Row("arm.jerk", u[0], -c.arm_jerk, c.arm_jerk, c.u_scale[0]),
+        Row("roll.acceleration", u[1], -c.roll_acceleration, c.roll_acceleration, c.u_scale[1]),
+        Row("pitch.acceleration", u[2], -c.pitch_acceleration, c.pitch_acceleration, c.u_scale[2]),
+    )
+    return Stage(costs, rows)
+
+
+def scaled_rows(s: Stage) -> Any:
+    """The limit rows as the solvers see them (each divided by its scale)."""
+    return ca.vertcat(*(r.expr / r.scale for r in s.rows))
+
+
+def _symbolic() -> tuple[Stage, ca.SX]:
+    k = ca.SX.sym("k", NDATA)
+    x0, x1, u, p = ca.SX.sym("x0", NX), ca.SX.sym("x1", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NPAR)
+    return stage(x0, u, x1, p, unpack(k)), k
+
+
+_TEMPLATE, _K = _symbolic()
+ROW_NAMES: tuple[str, ...] = tuple(r.name for r in _TEMPLATE.rows)
+ROWS = len(ROW_NAMES)
+COST_TERMS: tuple[str, ...] = tuple(_TEMPLATE.costs)
+_BOUNDS = ca.Function("bounds", [_K], [ca.vertcat(*(r.low / r.scale for r in _TEMPLATE.rows)),
+                                       ca.vertcat(*(r.high / r.scale for r in _TEMPLATE.rows))])
+_SCALES = ca.Function("scales", [_K], [ca.vertcat(*(r.scale for r in _TEMPLATE.rows))])
+
+
+def bounds(k: np.ndarray, factors: Mapping[str, float] | None = None, margin: float = MARGIN
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Scaled low and high of every row for the data k, each limit multiplied by its factor
+    (by name; 1 for a limit not named) and by margin."""
+    lo, hi = (np.asarray(b, dtype=float).ravel() for b in _BOUNDS(k))
+    f = np.array([(factors or {}).get(name, 1.0) for name in ROW_NAMES]) * margin
+    return lo * f, hi * f
+
+
+def limits(m: Machine) -> dict[str, tuple[float, float]]:
+    """Each declared limit's physical (low, high) for machine m, by name."""
+    k = data(m, 1.0, (1.0, 1.0, 1.0), 0.0)
+    scale = np.asarray(_SCALES(k), dtype=float).ravel()
+    lo, hi = bounds(k, margin=1.0)
+    pairs = zip(ROW_NAMES, lo * scale, hi * scale, strict=True)
+    return {name: (float(a), float(b)) for name, a, b in pairs}  # onset rows twice, same bounds
+
+
+def tightened(factors: Mapping[str, float], broken: Mapping[str, float]) -> dict[str, float]:
+    """Factors with each broken limit shrunk by its ratio of bound to peak (broken: name -> ratio)."""
+    out = dict(factors)
+    for name, ratio in broken.items():
+        if name in ROW_NAMES:
+            out[name] = out.get(name, 1.0) * min(0.995, 0.995 * ratio)
+    return out
+
+
+def _cost_function() -> ca.Function:
+    x0, x1, u, p = ca.SX.sym("x0", NX), ca.SX.sym("x1", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NPAR)
+    k = ca.SX.sym("k", NDATA)
+    s = stage(x0, u, x1, p, unpack(k))
+    return ca.Function("costs", [x0, u, x1, p, k], [ca.vertcat(*s.costs.values())])
+
+
+_COSTS = _cost_function()
+
+
+def cost_terms(x: np.ndarray, u: np.ndarray, par: np.ndarray, k: np.ndarray) -> dict[str, float]:
+    """Each named cost term summed over the grid, for node states x (N+1, NX), controls u (N, NU)
+    and stage parameters par (N, NPAR): the objective every solver minimises, for comparing plans."""
+    n = len(u)
+    values = np.asarray(_COSTS.map(n)(x[:-1].T, u.T, x[1:].T, par.T, np.tile(k[:, None], (1, n))))
+    return dict(zip(COST_TERMS, values.sum(axis=1).tolist(), strict=True))

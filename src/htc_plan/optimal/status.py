@@ -1,0 +1,56 @@
+"""How a solve ended, one type for the banded method and the IPOPT and fatrop adapters."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+
+class SolverStatus(StrEnum):
+    """String-valued (IPOPT's spellings, as in summary.json)."""
+
+    SUCCEEDED = "Solve_Succeeded"
+    ACCEPTABLE = "Solved_To_Acceptable_Level"
+    MAX_ITERATIONS = "Maximum_Iterations_Exceeded"
+    TIME_LIMIT = "Maximum_WallTime_Exceeded"
+    INVALID_NUMBER = "Invalid_Number_Detected"
+    INFEASIBLE = "Infeasible_Problem_Detected"
+    RESTORATION_FAILED = "Restoration_Failed"
+    LINE_SEARCH_FAILED = "Line_Search_Failed"
+    DIVERGING = "Diverging_Iterates"
+    REGULARISATION_FAILED = "Regularisation_Failed"
+    WARM_START_KEPT = "warm start kept"
+    OTHER = "Error_In_Solver"
+
+    @property
+    def converged(self) -> bool:
+        return self in (SolverStatus.SUCCEEDED, SolverStatus.ACCEPTABLE, SolverStatus.WARM_START_KEPT)
+
+    @staticmethod
+    def of(stats: dict[str, object]) -> SolverStatus:
+        """The status of a casadi nlpsol's stats (IPOPT's return_status string, fatrop's success flag)."""
+        raw = stats.get("return_status")
+        if isinstance(raw, str) and raw in SolverStatus._value2member_map_:
+            return SolverStatus(raw)
+        if stats.get("success"):
+            return SolverStatus.SUCCEEDED
+        if raw == "Maximum_CpuTime_Exceeded":
+            return SolverStatus.TIME_LIMIT
+        return SolverStatus.OTHER
+
+    def failure(self, time_limit_s: float | None) -> str:
+        """Why a solve that ended so did not converge, for the user."""
+        if self is SolverStatus.TIME_LIMIT:
+            return f"the solver did not converge within the time limit of {time_limit_s or 0:g} s"
+        return _FAILURES.get(self, "the solver did not converge") + f" [{self.value}]"
+
+
+_FAILURES = {
+    SolverStatus.MAX_ITERATIONS: "the solver did not converge within its iteration limit",
+    SolverStatus.INVALID_NUMBER: "the solver did not converge: a NaN or inf came up in the problem's functions",
+    SolverStatus.INFEASIBLE: "the solver did not converge: it found no point that keeps every limit",
+    SolverStatus.RESTORATION_FAILED: "the solver did not converge: its feasibility restoration failed",
+    SolverStatus.LINE_SEARCH_FAILED: "the solver did not converge: its line search found no acceptable step",
+    SolverStatus.DIVERGING: "the solver did not converge: its iterates diverged",
+    SolverStatus.REGULARISATION_FAILED:
+        "the solver did not converge: its Newton matrix could not be made positive definite",
+}

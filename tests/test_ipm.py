@@ -1,0 +1,132 @@
+"""The banded interior-point method on its own, on small window problems with known answers.
+
+Each problem has block 1, window 3 and the first two variables fixed: y = (y0, y1, y2, ..., yN+1),
+window k = (y_k, y_k+1, y_k+2), and its terms act on the window's last (free) entry v = z[2].
+"""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from htc_plan.optimal import ipm
+from htc_plan.optimal.spline import Buffered, StageFunctions
+from htc_plan.optimal.status import SolverStatus
+
+ST = ipm.Structure(block=1, window=3, fixed=2)
+
+
+def functions(n, cost, rows, npar=1):
+    """WindowFunctions from casadi expressions cost(z, p) and rows(z, p) (a list)."""
+    z, p = ca.SX.sym("z", 3), ca.SX.sym("p", npar)
+    c, d = cost(z, p), ca.vertcat(*rows(z, p))
+    y = ca.SX.sym("y", d.shape[0])
+    full = ca.Function("f", [z, p, y], [c, ca.gradient(c, z), d, ca.vec(ca.densify(ca.jacobian(d, z))),
+                                        ca.vec(ca.densify(ca.hessian(c + ca.dot(y, d), z)[0]))])
+    return StageFunctions(Buffered(full, n), Buffered(ca.Function("t", [z, p], [c, d]), n))
+
+
+def bounds(n, *pairs):
+    lo = np.tile([a for a, _ in pairs], (n, 1)).astype(float)
+    hi = np.tile([b for _, b in pairs], (n, 1)).astype(float)
+    return lo, hi
+
+
+def test_convex_qp_with_active_bounds():
+    """min Σ (v − p)² subject to −1 <= v <= 1: the answer is p clipped into [−1, 1]."""
+    n = 12
+    p = np.linspace(-2.5, 2.5, n)[:, None]
+    fns = functions(n, lambda z, q: (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+    res = ipm.solve(fns, p, np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST)
+    assert res.status is SolverStatus.SUCCEEDED
+    assert np.allclose(res.y[2:], np.clip(p[:, 0], -1, 1), atol=1e-7)
+    assert res.objective == pytest.approx(float(np.sum((np.clip(p, -1, 1) - p) ** 2)), rel=1e-7)
+
+
+def test_non_convex_double_well_reaches_its_local_minimum():
+    """min Σ (v² − 1)² from v = 0.2, where the Hessian is negative (−4 at v = 0): the method
+    must regularise, and it ends in the nearer minimum v = 1 (sign kept), objective 0."""
+    n = 5
+    fns = functions(n, lambda z, q: (z[2] ** 2 - 1) ** 2, lambda z, q: [z[2]])
+    res = ipm.solve(fns, np.zeros((n, 1)), np.full(n + 2, 0.2), *bounds(n, (-10.0, 10.0)), ST)
+    assert res.status is SolverStatus.SUCCEEDED
+    assert np.allclose(res.y[2:], 1.0, atol=1e-6) and res.objective < 1e-12
+
+
+def test_a_row_with_equal_bounds_is_an_equality():
+    """A locked joint: lo = hi. min Σ (v − 1)² subject to v = 0.3 ends at v = 0.3 (within the
+    1e-8 bound relaxation), not in a failed line search."""
+    n = 8
+    fns = functions(n, lambda z, q: (z[2] - 1) ** 2, lambda z, q: [z[2], z[2] - z[1]])
+    res = ipm.solve(fns, np.zeros((n, 1)), np.zeros(n + 2), *bounds(n, (0.3, 0.3), (-1.0, 1.0)), ST)
+    assert res.status is SolverStatus.SUCCEEDED
+    assert np.allclose(res.y[2:], 0.3, atol=1e-7)
+
+
+def test_an_infeasible_problem_ends_with_a_status():
+    """v >= 1 and v <= 0 at once: no point keeps both; the solve ends, unsuccessful, with a status
+    that says the rows could not be met (no hang, no exception)."""
+    n = 4
+    fns = functions(n, lambda z, q: z[2] ** 2, lambda z, q: [z[2], z[2]])
+    res = ipm.solve(fns, np.zeros((n, 1)), np.zeros(n + 2), *bounds(n, (1.0, math.inf), (-math.inf, 0.0)), ST,
+                    max_iter=300)
+    assert not res.success
+    assert res.status in (SolverStatus.INFEASIBLE, SolverStatus.LINE_SEARCH_FAILED)
+    assert res.primal_infeasibility > 0.1
+
+
+def test_a_nan_from_the_functions_is_a_status():
+    """log(v) evaluated at v < 0 gives NaN: the result says so."""
+    n = 3
+    fns = functions(n, lambda z, q: -ca.log(z[2]), lambda z, q: [z[2]])
+    res = ipm.solve(fns, np.zeros((n, 1)), np.full(n + 2, -1.0), *bounds(n, (-5.0, 5.0)), ST)
+    assert res.status is SolverStatus.INVALID_NUMBER and not res.success
+
+
+def test_an_evaluation_error_is_a_status():
+    """Stage functions that raise FloatingPointError (a failed compiled evaluation) end the solve
+    with a status, not a traceback."""
+
+    class Failing:
+        def full(self, z, p, y):
+            raise FloatingPointError("stage function evaluation failed")
+
+        def trial(self, z, p):
+            raise FloatingPointError("stage function evaluation failed")
+
+    res = ipm.solve(Failing(), np.zeros((3, 1)), np.zeros(5), *bounds(3, (-1.0, 1.0)), ST)
+    assert res.status is SolverStatus.INVALID_NUMBER
+
+
+def _pseudo_huber(n):
+    """min Σ sqrt(0.01 + (v − p)²), nearly |v − p|: from v − p = 0.3 a Newton step is −3 (−d·(ε² + d²)/ε²),
+    capped at the method's longest step of 2, and whole steps overshoot from side to side."""
+    return functions(n, lambda z, q: ca.sqrt(0.01 + (z[2] - q[0]) ** 2), lambda z, q: [z[2]])
+
+
+def test_the_line_search_is_what_converges_a_far_start():
+    n = 4
+    p = np.zeros((n, 1))
+    res = ipm.solve(_pseudo_huber(n), p, np.full(n + 2, 0.3), *bounds(n, (-100.0, 100.0)), ST)
+    assert res.status is SolverStatus.SUCCEEDED and np.allclose(res.y[2:], 0.0, atol=1e-6)
+
+
+def test_without_the_line_search_the_far_start_fails(monkeypatch):
+    """The same problem with every step taken whole: Newton's iterates run away."""
+    monkeypatch.setattr(ipm._Filter, "search", lambda self, fns, lay, par, nt, st, alpha, mu: alpha)
+    n = 4
+    res = ipm.solve(_pseudo_huber(n), np.zeros((n, 1)), np.full(n + 2, 0.3), *bounds(n, (-100.0, 100.0)), ST,
+                    max_iter=60)
+    assert not res.success
+
+
+def test_termination_is_scaled_by_the_multipliers():
+    """The same QP with its cost multiplied by 1e6: multipliers 1e6 times larger, still converged
+    (an absolute dual tolerance of 1e-8 would not be met in floating point), same point."""
+    n = 6
+    p = np.linspace(-3, 3, n)[:, None]
+    fns = functions(n, lambda z, q: 1e6 * (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+    res = ipm.solve(fns, p, np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST)
+    assert res.status is SolverStatus.SUCCEEDED
+    assert np.allclose(res.y[2:], np.clip(p[:, 0], -1, 1), atol=1e-7)
