@@ -28,7 +28,9 @@ from htc_plan.model.demand import Demand
 from htc_plan.model.kinematics import arm_frame_g
 from htc_plan.model.plan import JOINT_COLUMNS, Plan, make_plan
 from htc_plan.model.problem import Problem, load_problem
-from htc_plan.optimal.planner import _build, plan_optimal, quasi_static
+from htc_plan.optimal.backends import backend
+from htc_plan.optimal.planner import plan_optimal
+from htc_plan.optimal.warmstart import quasi_static
 from htc_plan.planners.analytic import plan_analytic
 from htc_plan.planners.limited import plan_limited
 
@@ -41,7 +43,7 @@ FATROP_MAX_INTERVALS = 2000  # casadi's fatrop interface set-up grows quadratica
 def timed(problem: Problem, repeats: int, warm_start: Plan | None = None) -> tuple[Plan, float]:
     times, plan = [], None
     for _ in range(repeats):
-        _build.cache_clear()  # construction is part of the cost
+        backend.cache_clear()  # construction is part of the cost
         start = time.perf_counter()
         plan = plan_optimal(problem, warm_start=warm_start)
         times.append(time.perf_counter() - start)

@@ -16,8 +16,8 @@ from datetime import date
 from pathlib import Path
 
 from htc_plan.checks.verify import verify
-from htc_plan.cli import planners
-from htc_plan.model.problem import load_problem
+from htc_plan.model.problem import Method, load_problem
+from htc_plan.planners.base import planner
 
 HERE = Path(__file__).resolve().parent
 PROFILES = [
@@ -29,7 +29,7 @@ PROFILES = [
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--methods", nargs="+", default=sorted(planners()))
+    ap.add_argument("--methods", nargs="+", default=[str(m) for m in Method])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--profiles", nargs="+", type=Path, default=PROFILES)
     args = ap.parse_args()
@@ -43,7 +43,7 @@ def main() -> None:
             times, plan = [], None
             for _ in range(args.repeats):
                 start = time.perf_counter()
-                plan = planners()[method](problem.with_settings(method=method), False)
+                plan = planner(method)(problem.with_settings(method=method))
                 times.append(time.perf_counter() - start)
             v = verify(plan, problem.machine)
             bad = ", ".join(c.name for c in v.violated) or "none"

@@ -1,8 +1,13 @@
-"""Stress run: plan many seeded random demands, feasible and not, with every method, and count
-how many succeeded, how many failed with a reason, and how many plans marked successful broke a
-limit on the output grid (which must be 0).
+"""Stress run: plan many seeded random demands, feasible and not, and count how many succeeded,
+how many failed with a reason, how many plans marked successful broke a limit on the output grid
+(which must be 0), how often the banded solver handed a demand to IPOPT, and the planning times.
 
-    python benchmarks/stress.py [--count 1000] [--seed 7]
+    python benchmarks/stress.py [--count 1000] [--seed 7] [--generator mixed|ramps] [--compare-ipopt 200]
+
+Generators: "mixed" (1-3 segments an axis from a random start, levels across and beyond HTC-07's
+ranges, onsets 0.3-20 g/s) and "ramps" (multi-axis: 1-4 ramps and holds per axis, starting at
+rest or at a baseline, onsets 0.1-15 g/s). --compare-ipopt N solves the first N demands with IPOPT
+alone as well and compares the objectives the two reach.
 """
 
 from __future__ import annotations
@@ -17,15 +22,15 @@ import numpy as np
 
 from htc_plan.checks.diagnose import diagnose
 from htc_plan.checks.verify import verify
-from htc_plan.cli import planners
 from htc_plan.model.demand import Segment, demand_from_segments
 from htc_plan.model.machine import default_machine
-from htc_plan.model.problem import Problem
+from htc_plan.model.problem import Method, Problem
+from htc_plan.planners.base import planner
 
 RANGES = {"gx": (-8.0, 8.0), "gy": (-4.0, 4.0), "gz": (-3.0, 12.0)}
 
 
-def random_problem(rng: np.random.Generator, index: int) -> Problem:
+def mixed_problem(rng: np.random.Generator, index: int) -> Problem:
     """1-3 segments an axis: levels across and beyond HTC-07's ranges, onsets 0.3-20 g/s."""
     start = (rng.uniform(-2, 2), rng.uniform(-1, 1), rng.uniform(-1.5, 5.0))
     axes = {}
@@ -35,48 +40,97 @@ def random_problem(rng: np.random.Generator, index: int) -> Problem:
             onset = float(np.exp(rng.uniform(np.log(0.3), np.log(20.0))))
             segs.append(Segment(float(rng.uniform(*RANGES[axis])), onset, float(rng.uniform(0.3, 3.0))))
         axes[axis] = segs
-    return Problem(f"random-{index}", default_machine(), demand_from_segments(f"random-{index}", start, axes))
+    return Problem(f"mixed-{index}", default_machine(), demand_from_segments(f"mixed-{index}", start, axes))
+
+
+def ramps_problem(rng: np.random.Generator, index: int) -> Problem:
+    """Multi-axis ramps and holds: 1-4 per axis, from rest (0, 0, 1) or a baseline, onsets 0.1-15 g/s,
+    levels inside the G ranges a trainee is flown to (Gz 1-9 g, Gx ±4 g, Gy ±2 g)."""
+    at_rest = rng.random() < 0.5
+    start = (0.0, 0.0, 1.0) if at_rest else (float(rng.uniform(-1, 1)), float(rng.uniform(-0.5, 0.5)),
+                                             float(rng.uniform(1.2, 2.5)))
+    levels = {"gx": (-4.0, 4.0), "gy": (-2.0, 2.0), "gz": (1.0, 9.0)}
+    axes = {}
+    for i, axis in enumerate(("gx", "gy", "gz")):
+        segs = [Segment(start[i], None, float(rng.uniform(0.5, 3.0)))]
+        for _ in range(int(rng.integers(1, 5))):
+            onset = float(np.exp(rng.uniform(np.log(0.1), np.log(15.0))))
+            segs.append(Segment(float(rng.uniform(*levels[axis])), onset, float(rng.uniform(0.5, 6.0))))
+        axes[axis] = segs
+    return Problem(f"ramps-{index}", default_machine(), demand_from_segments(f"ramps-{index}", start, axes))
+
+
+GENERATORS = {"mixed": mixed_problem, "ramps": ramps_problem}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--count", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--methods", nargs="+", default=list(planners()))
+    ap.add_argument("--generator", choices=sorted(GENERATORS), default="mixed")
+    ap.add_argument("--methods", nargs="+", default=[str(m) for m in Method])
+    ap.add_argument("--compare-ipopt", type=int, default=0, metavar="N")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
-    problems = [random_problem(rng, i) for i in range(args.count)]
+    problems = [GENERATORS[args.generator](rng, i) for i in range(args.count)]
     infeasible = sum(bool(diagnose(p)) for p in problems)
-    print(f"# {date.today()} · {platform.machine()} · seed {args.seed} · {args.count} demands, "
-          f"{infeasible} of them infeasible before planning\n")
-    print("| method | succeeded | failed with a reason | successful but broke a limit | median s | max s |")
-    print("|---|---|---|---|---|---|")
+    print(f"# {date.today()} · {platform.machine()} · generator {args.generator} · seed {args.seed} · "
+          f"{args.count} demands, {infeasible} of them infeasible before planning\n")
+    print("| method | succeeded | failed with a reason | successful but broke a limit | handed to IPOPT | "
+          "median s | 90th s | 99th s | max s |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    objectives: dict[str, float] = {}
+    slow: list[tuple[float, str, list[str]]] = []
     for method in args.methods:
-        planner = planners()[method]
+        plan_with = planner(method)
         counts, reasons, times = collections.Counter(), collections.Counter(), []
         handed_over = collections.Counter()
         for p in problems:
             start = time.perf_counter()
-            plan = planner(p.with_settings(method=method), False)
+            plan = plan_with(p.with_settings(method=method))
             times.append(time.perf_counter() - start)
             ok = verify(plan, p.machine).ok
             handed = (plan.solver.extra or {}).get("fallbacks_to_ipopt") or []
             counts["handed"] += bool(handed)
             for status in handed:
                 handed_over[status] += 1
+            if method == "optimal":
+                objectives[p.name] = plan.solver.objective
+                slow.append((times[-1], p.name, handed))
             if plan.solver.success:
                 counts["success"] += 1
                 counts["broke"] += not ok
             else:
                 counts["failed"] += 1
                 reasons[plan.solver.message.split(":")[0].split(";")[-1].strip()[:60]] += 1
-        print(f"| {method} | {counts['success']} | {counts['failed']} | {counts['broke']} | "
-              f"{np.median(times):.3f} | {max(times):.2f} |")
+        q = np.percentile(times, [50, 90, 99])
+        print(f"| {method} | {counts['success']} | {counts['failed']} | {counts['broke']} | {counts['handed']} | "
+              f"{q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {max(times):.2f} |")
         for reason, n in reasons.most_common(4):
-            print(f"|  | | {n}: {reason} | | | |")
+            print(f"|  | | {n}: {reason} | | | | | | |")
         if counts["handed"]:
             why = ", ".join(f"{n} {status}" for status, n in handed_over.most_common())
             print(f"\n{method}: the banded solver handed {counts['handed']} demands to IPOPT ({why})\n")
+    if slow:
+        print("\nslowest optimal plans: " + "; ".join(
+            f"{name} {s:.2f} s{' (hand-over: ' + ', '.join(h) + ')' if h else ''}"
+            for s, name, h in sorted(slow, reverse=True)[:5]))
+    if args.compare_ipopt and objectives:
+        compare(problems[: args.compare_ipopt], objectives)
+
+
+def compare(problems: list[Problem], banded: dict[str, float]) -> None:
+    """Banded against IPOPT alone on the same NLP: the relative excess of the banded objective."""
+    plan_with = planner(Method.OPTIMAL)
+    worse = []
+    for p in problems:
+        ipopt = plan_with(p.with_settings(method="optimal", solver="ipopt")).solver.objective
+        excess = (banded[p.name] - ipopt) / max(abs(ipopt), 1e-12)
+        if excess > 1e-4:
+            worse.append((p.name, banded[p.name], ipopt))
+    print(f"\nbanded against IPOPT alone on the first {len(problems)} demands: banded objective worse by more "
+          f"than 1e-4 relative on {len(worse)}" + "".join(f"\n- {n}: banded {b:.6g}, IPOPT {i:.6g}"
+                                                          for n, b, i in worse))
 
 
 if __name__ == "__main__":

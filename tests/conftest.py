@@ -25,3 +25,16 @@ def htc07():
 @pytest.fixture(scope="session")
 def verification_problem():
     return load_problem(PROBLEMS / "paper-verification.toml")
+
+
+@pytest.fixture(scope="session")
+def short_problem():
+    """A 6 s multi-axis demand inside HTC-07's limits."""
+    import numpy as np
+
+    from htc_plan.model.demand import Demand
+    from htc_plan.model.problem import Problem
+
+    t = np.array([0.0, 1.0, 2.0, 4.0, 6.0])
+    g = np.array([[0, 0, 1.4], [0, 0, 1.4], [0.5, 0.2, 2.5], [0.5, 0.2, 2.5], [0.0, 0.0, 1.6]])
+    return Problem("short", default_machine(), Demand(t, g))

@@ -1,8 +1,74 @@
-"""htc_plan: motion planning for human training centrifuges."""
+"""htc_plan: motion planning for human training centrifuges.
+
+The Python API, the one the `htc-plan` command uses::
+
+    import htc_plan
+    problem = htc_plan.load_problem("problems/paper-verification.toml")
+    plan = htc_plan.plan(problem)                    # the problem's method, default optimal
+    result = htc_plan.judge(plan, problem)           # verification, success, exit code
+    htc_plan.write_outputs("out", problem, result)   # plan.csv and summary.json
+
+Imports are deferred, so `import htc_plan` stays cheap.
+"""
+
+from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 try:
     __version__ = version("htc-plan")
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0"
+
+if TYPE_CHECKING:
+    from .checks.outcome import Outcome
+    from .checks.verify import Verification
+    from .model.machine import Machine
+    from .model.plan import Plan
+    from .model.problem import Problem
+    from .planners.base import Hooks
+
+
+def load_problem(path: str | Path) -> Problem:
+    """A problem from a problem .toml or a demand .csv; raises ProblemError naming the bad value."""
+    from .model.problem import load_problem as load
+
+    return load(path)
+
+
+def plan(problem: Problem, method: str | None = None, hooks: Hooks | None = None) -> Plan:
+    """Plan with a method ("analytic", "limited", "optimal"; default: the problem's own)."""
+    from .planners.base import planner
+
+    chosen = method or problem.settings.method
+    return planner(chosen)(problem.with_settings(method=chosen), hooks)
+
+
+def verify(plan: Plan, machine: Machine) -> Verification:
+    """Every named limit of the machine checked on the plan's own grid, and the tracking errors."""
+    from .checks.verify import verify as check
+
+    return check(plan, machine)
+
+
+def judge(plan: Plan, problem: Problem) -> Outcome:
+    """The plan's verification, success and exit code (0: every limit kept and the demand feasible)."""
+    from .checks.diagnose import diagnose
+    from .checks.outcome import outcome
+
+    return outcome(plan, problem.machine, diagnose(problem))
+
+
+def write_outputs(folder: str | Path, problem: Problem, result: Outcome, run_time_s: float = 0.0,
+                  replace_good: bool = True) -> str:
+    """plan.csv and summary.json in folder, written atomically; with replace_good False a failed
+    plan does not replace an earlier successful one (it goes to plan.failed.csv). Returns the
+    suffix used ("" or ".failed")."""
+    from .output.files import write_outputs as write
+    from .output.report import summary
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    return write(out, result.plan, summary(problem, result, run_time_s), replace_good or result.success)

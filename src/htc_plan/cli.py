@@ -1,4 +1,4 @@
-"""The htc-plan command: the only place that writes files or prints.
+"""The htc-plan command: the only place that prints; it plans and writes through the package's API.
 
 Exit codes: 0 the plan keeps every limit; 1 the plan or the demand breaks a limit, or the solver
 failed; 2 bad input or usage.
@@ -10,7 +10,6 @@ import argparse
 import io
 import json
 import math
-import os
 import signal
 import sys
 import tempfile
@@ -18,13 +17,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import htc_plan as api
+
 from . import __version__
 from .checks.diagnose import diagnose
 from .checks.outcome import EXIT_INPUT, EXIT_LIMIT, EXIT_OK, Outcome, outcome
 from .checks.verify import Verification, deviations
 from .model.errors import ProblemError
 from .model.plan import Plan
-from .model.problem import SOLVERS, WARM_STARTS, Method, Problem, load_problem
+from .model.problem import SOLVERS, WARM_STARTS, Method, Problem
+from .output.files import jsonable, write_atomic, write_outputs
 from .output.progress import Progress
 from .output.report import (
     compare_row,
@@ -35,7 +37,7 @@ from .output.report import (
     summary,
     tracking_table,
 )
-from .planners.base import Hooks, planner
+from .planners.base import Hooks
 
 
 def _methods() -> list[str]:
@@ -107,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    problem = load_problem(args.file)
+    problem = api.load_problem(args.file)
     findings = diagnose(problem)
     print(demand_text(problem))
     print(findings_text(findings))
@@ -116,7 +118,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def _load(args: argparse.Namespace) -> Problem:
     """The problem with the command line's planner options applied (validated like the file's)."""
-    problem = load_problem(args.file)
+    problem = api.load_problem(args.file)
     changes: dict[str, object] = {}
     if getattr(args, "method", None):
         changes["method"] = args.method
@@ -168,7 +170,7 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
         progress.stage(f"{problem.name}: {method}")
     hooks = Hooks(on_iteration=progress.iteration if progress is not None and progress.enabled else None,
                   on_log=(lambda line: print(line, flush=True)) if verbose else None, verbose=verbose)
-    plan = planner(method)(problem.with_settings(method=method), hooks)
+    plan = api.plan(problem, method, hooks)
     result = outcome(plan, problem.machine, findings)
     return Run(result, summary(problem, result, time.perf_counter() - start))
 
@@ -264,7 +266,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             (args.out / m).mkdir(exist_ok=True)
             _write_outputs(args.out / m, o.plan, o.info, replace_good=True)
         table = {"problem": problem.source, "rows": rows, "findings": [f.as_dict() for f in findings]}
-        text = json.dumps(_jsonable(table), indent=2, allow_nan=False)
+        text = json.dumps(jsonable(table), indent=2, allow_nan=False)
         write_atomic(args.out / "compare.json", text + "\n")
     return outcomes["optimal"].code
 
@@ -304,47 +306,11 @@ def _check_writable(out: Path) -> None:
         raise ProblemError(str(out), "--out", str(out), rule) from None
 
 
-def _jsonable(x: object) -> object:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    return x
-
-
-def write_atomic(path: Path, data: str | bytes) -> None:
-    """Write text or bytes to a temporary file beside path, then rename it over path."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # as an ordinary new file, not mkstemp's 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool) -> str:
-    """plan.csv and summary.json; a failed plan does not replace a successful earlier one: it goes
-    to plan.failed.csv and summary.failed.json. Returns the suffix used ("" or ".failed")."""
-    suffix = ""
-    if not replace_good and (out / "summary.json").exists():
-        try:
-            earlier = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            earlier = {}
-        if earlier.get("exit_code") == EXIT_OK:
-            suffix = ".failed"
-            print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
-                  f"plan{suffix}.csv and summary{suffix}.json (--force replaces it)", file=sys.stderr)
-    text = json.dumps(_jsonable(info), indent=2, allow_nan=False)
-    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_text())
-    write_atomic(out / f"summary{suffix}.json", text + "\n")
+    suffix = write_outputs(out, plan, info, replace_good)
+    if suffix:
+        print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
+              f"plan{suffix}.csv and summary{suffix}.json (--force replaces it)", file=sys.stderr)
     return suffix
 
 

@@ -1,0 +1,54 @@
+"""Writing a plan's files: atomically, and never replacing a successful plan by a failed one."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from ..checks.outcome import EXIT_OK
+from ..model.plan import Plan
+
+
+def jsonable(x: object) -> object:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    return x
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write text or bytes to a temporary file beside path, then rename it over path."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # as an ordinary new file, not mkstemp's 0600
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool) -> str:
+    """plan.csv and summary.json; a failed plan does not replace a successful earlier one: it goes
+    to plan.failed.csv and summary.failed.json. Returns the suffix used ("" or ".failed")."""
+    suffix = ""
+    if not replace_good and (out / "summary.json").exists():
+        try:
+            earlier = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            earlier = {}
+        if earlier.get("exit_code") == EXIT_OK:
+            suffix = ".failed"
+    text = json.dumps(jsonable(info), indent=2, allow_nan=False)
+    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_text())
+    write_atomic(out / f"summary{suffix}.json", text + "\n")
+    return suffix

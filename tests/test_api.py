@@ -1,0 +1,42 @@
+"""The package's Python API and the one planner protocol."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+import htc_plan
+from htc_plan.model.plan import Plan
+from htc_plan.model.problem import Method, Solver, WarmStart
+from htc_plan.planners.base import Hooks, planner
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_readme_example(tmp_path):
+    problem = htc_plan.load_problem(ROOT / "problems" / "paper-verification.toml")
+    plan = htc_plan.plan(problem)
+    result = htc_plan.judge(plan, problem)
+    assert result.success and result.code == 0 and result.verification.ok
+    assert htc_plan.write_outputs(tmp_path, problem, result) == ""
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["exit_code"] == 0 and summary["method"] == "optimal"
+    assert (tmp_path / "plan.csv").read_text().startswith("t,psi,psi_d,psi_dd")
+
+
+@pytest.mark.parametrize("method", list(Method))
+def test_every_planner_takes_the_same_call(method, short_problem):
+    seen = []
+    plan = planner(method)(short_problem.with_settings(method=method), Hooks(on_iteration=lambda k, f: seen.append(k)))
+    assert isinstance(plan, Plan) and plan.method == str(method)
+    assert len(plan.t) == len(short_problem.demand.grid(short_problem.rate_hz))
+    assert (method is Method.OPTIMAL) == bool(seen)  # only the optimal planner iterates
+
+
+def test_settings_are_enums_with_the_file_spellings():
+    problem = htc_plan.load_problem(ROOT / "problems" / "paper-verification.toml")
+    s = problem.with_settings(solver="ipopt", warm_start="quasi-static").settings
+    assert s.solver is Solver.IPOPT and s.warm_start is WarmStart.QUASI_STATIC
+    assert s.as_dict()["warm_start"] == "quasi-static" and json.dumps(s.as_dict())
+    with pytest.raises(ValueError):
+        problem.with_settings(solver="simplex")
