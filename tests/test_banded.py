@@ -62,8 +62,8 @@ def test_both_forms_evaluate_the_one_declaration():
 def test_every_row_is_a_named_limit_of_verify():
     """The declared rows carry the names verify gives the same limits (arm.jerk: a safeguard that
     verify does not check yet), with the machine's bounds."""
-    from htc_plan.optimal.grid import dense
     from htc_plan.model.plan import make_plan
+    from htc_plan.optimal.grid import dense
 
     x, u = random_trajectory(10)
     grid = control_grid(Problem("t", M, Demand(np.array([0.0, 0.5]), np.tile([0.0, 0.0, 1.5], (2, 1)))))
