@@ -1,5 +1,7 @@
 """The banded solver: spline coordinates of the shooting NLP and the interior-point method on them."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -184,3 +186,21 @@ def test_the_warm_start_tracker_is_stable_on_every_grid(h):
     xs, _ = spline.states_and_inputs(M, spline.tracked_coefficients(M, x, h), h)
     assert np.all(np.isfinite(xs))
     assert np.abs(xs[:, [0, 2, 4]] - x[:, [0, 2, 4]]).max() < 0.05
+
+
+def test_a_locked_joint_is_planned(tmp_path):
+    """A machine whose pitch cannot accelerate (limit 0: rows with lo = hi) still gets a plan from
+    the banded solver alone, with the pitch held where it started."""
+    from htc_plan.model.problem import load_problem
+
+    text = (Path(__file__).resolve().parents[1] / "src" / "htc_plan" / "machines" / "htc-07.toml").read_text()
+    (tmp_path / "locked.toml").write_text(text.replace("max_acceleration_rad_per_s2 = 8.0",
+                                                       "max_acceleration_rad_per_s2 = 0.0"))
+    (tmp_path / "p.toml").write_text('machine = "locked.toml"\n[demand]\nstart_g = [0.0, 0.0, 1.4]\n'
+                                     "[[demand.gz]]\nlevel_g = 3.0\nonset_g_per_s = 1.0\nhold_s = 5.0\n")
+    p = load_problem(tmp_path / "p.toml")
+    assert p.machine.pitch.max_acceleration == 0.0
+    plan = plan_optimal(p)
+    assert plan.solver.success and plan.solver.extra["fallbacks_to_ipopt"] == []
+    assert verify(plan, p.machine).ok
+    assert np.ptp(plan.column("theta")) < 1e-9

@@ -26,6 +26,10 @@ from .status import SolverStatus
 from .warmstart import guess_from_plan, initial_state, named_guess
 
 TIGHTEN_ROUNDS = 4
+# summary.json's solver.extra.limit_factors keeps its earlier form, a list in this order
+# (limit_factors_by_name holds the same by name)
+FACTOR_ORDER = ("gx.onset", "gy.onset", "gz.onset", "gx.range", "gy.range", "gz.range", "arm.acceleration",
+                "roll.acceleration", "pitch.acceleration", "arm.speed", "roll.angle", "pitch.angle")
 SETTLED_ERROR_G = 0.02  # an error this large on a settled plateau means a poor local minimum
 
 
@@ -184,7 +188,8 @@ def _report(run: _Run, best: _Attempt, kept: bool, setup_s: float, rounds: int, 
         success=success, status=str(sol.status), message=message, iterations=run.iterations,
         objective=sol.objective, constraint_violation=gap, setup_s=setup_s, solve_s=run.solve_s,
         extra={"nlp_variables": solver.n_vars, "nlp_constraints": solver.n_cons, "tighten_rounds": rounds,
-               "guesses_tried": tried, "limit_factors": {k: round(v, 6) for k, v in factors.items()},
+               "guesses_tried": tried, "limit_factors": [round(factors.get(n, 1.0), 6) for n in FACTOR_ORDER],
+               "limit_factors_by_name": {k: round(v, 6) for k, v in factors.items()},
                "intervals": run.grid.n, "warm_start_kept": kept,
                "fallbacks_to_ipopt": [str(h.reason) for h in run.handovers],
                "handovers": [h.as_dict() for h in run.handovers]},
