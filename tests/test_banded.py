@@ -152,24 +152,40 @@ def test_a_banded_failure_goes_to_ipopt_and_is_recorded():
 
 
 def test_ipopt_continues_on_the_spline_nlp_and_the_handover_is_shown(monkeypatch, capsys, tmp_path):
-    """When the banded method stops (here its line search may not backtrack at all), IPOPT goes on
-    from its point on the same spline NLP, reaches the banded optimum, and the text says so."""
+    """When the banded method stops (here after 4 iterations), IPOPT goes on from its last point
+    on the same spline NLP, reaches the banded optimum, and the text output says so."""
     from htc_plan.cli import main
+    from htc_plan.optimal import backends
 
     reference = plan_optimal(multi_axis_problem())
-    monkeypatch.setattr(ipm, "MAX_BACKTRACKS", 0)
+    real_solve, real_continue = ipm.solve, backends.Banded.continue_with_ipopt
+    stops, starts = [], []
+
+    def short_solve(*args, **kw):
+        res = real_solve(*args, **{**kw, "max_iter": 4})
+        stops.append((args[2].copy(), res.y.copy()))
+        return res
+
+    def spy(self, task, y, factors):
+        starts.append(y.copy())
+        return real_continue(self, task, y, factors)
+
+    monkeypatch.setattr(ipm, "solve", short_solve)
+    monkeypatch.setattr(backends.Banded, "continue_with_ipopt", spy)
     plan = plan_optimal(multi_axis_problem())
     handovers = plan.solver.extra["handovers"]
-    assert plan.solver.success and handovers and handovers[0]["reason"] == "Line_Search_Failed"
+    assert plan.solver.success and handovers and handovers[0]["reason"] == "Maximum_Iterations_Exceeded"
     assert handovers[0]["ipopt_status"] == "Solve_Succeeded"
-    assert plan.solver.extra["nlp_variables"] == reference.solver.extra["nlp_variables"]  # the spline NLP
+    start, stopped = stops[0]
+    assert np.array_equal(starts[0], stopped) and not np.allclose(stopped, start)  # from where it stopped
     assert plan.solver.objective == pytest.approx(reference.solver.objective, rel=1e-6)
     demand = tmp_path / "d.csv"
     p = multi_axis_problem()
     demand.write_text("t,gx,gy,gz\n" + "\n".join(f"{t},{g[0]},{g[1]},{g[2]}" for t, g in zip(p.demand.t, p.demand.g,
                                                                                             strict=True)))
     assert main(["plan", str(demand)]) == 0
-    assert "the banded solver stopped (Line_Search_Failed); IPOPT finished the plan in" in capsys.readouterr().out
+    assert ("the banded solver stopped (Maximum_Iterations_Exceeded); IPOPT finished the plan in"
+            in capsys.readouterr().out)
 
 
 @pytest.mark.parametrize("h", [0.01, 0.05, 0.2, 0.5, 1.0])

@@ -65,14 +65,13 @@ def test_a_row_with_equal_bounds_is_an_equality():
 
 
 def test_an_infeasible_problem_ends_with_a_status():
-    """v >= 1 and v <= 0 at once: no point keeps both; the solve ends, unsuccessful, with a status
-    that says the rows could not be met (no hang, no exception)."""
+    """v >= 1 and v <= 0 at once: no point keeps both; the solve ends, unsuccessful, with the status
+    that says so (its restoration finds the violation at a stationary point), no hang, no exception."""
     n = 4
     fns = functions(n, lambda z, q: z[2] ** 2, lambda z, q: [z[2], z[2]])
     res = ipm.solve(fns, np.zeros((n, 1)), np.zeros(n + 2), *bounds(n, (1.0, math.inf), (-math.inf, 0.0)), ST,
                     max_iter=300)
-    assert not res.success
-    assert res.status in (SolverStatus.INFEASIBLE, SolverStatus.LINE_SEARCH_FAILED)
+    assert res.status is SolverStatus.INFEASIBLE and not res.success
     assert res.primal_infeasibility > 0.1
 
 
@@ -121,12 +120,28 @@ def test_without_the_line_search_the_far_start_fails(monkeypatch):
     assert not res.success
 
 
+def _large_qp(n):
+    """The QP above with its cost multiplied by 1e10: multipliers 1e10 times larger."""
+    return functions(n, lambda z, q: 1e10 * (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+
+
 def test_termination_is_scaled_by_the_multipliers():
-    """The same QP with its cost multiplied by 1e6: multipliers 1e6 times larger, still converged
-    (an absolute dual tolerance of 1e-8 would not be met in floating point), same point."""
+    """Converged, at the same point: the dual tolerance scales with the multipliers as IPOPT's."""
     n = 6
     p = np.linspace(-3, 3, n)[:, None]
-    fns = functions(n, lambda z, q: 1e6 * (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
-    res = ipm.solve(fns, p, np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST)
+    res = ipm.solve(_large_qp(n), p, np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST)
     assert res.status is SolverStatus.SUCCEEDED
     assert np.allclose(res.y[2:], np.clip(p[:, 0], -1, 1), atol=1e-7)
+
+
+def test_with_absolute_tolerances_the_large_qp_does_not_converge(monkeypatch):
+    """An absolute dual tolerance of 1e-8 is not met in floating point at multipliers near 1e10."""
+    monkeypatch.setattr(ipm, "_scaling", lambda lay, pt: 1.0)
+    n = 6
+    res = ipm.solve(_large_qp(n), np.linspace(-3, 3, n)[:, None], np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST)
+    assert not res.success
+
+
+def test_a_structure_must_tile():
+    with pytest.raises(ValueError):
+        ipm.Structure(block=9, window=15, fixed=6)

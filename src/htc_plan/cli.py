@@ -45,8 +45,8 @@ def _methods() -> list[str]:
 
 
 def _add_planner_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--solver", choices=SOLVERS, help="NLP solver for the optimal planner")
-    p.add_argument("--warm-start", choices=WARM_STARTS, help="first guess of the optimal planner")
+    p.add_argument("--solver", choices=[str(x) for x in SOLVERS], help="NLP solver for the optimal planner")
+    p.add_argument("--warm-start", choices=[str(x) for x in WARM_STARTS], help="first guess of the optimal planner")
     p.add_argument("--control-dt", type=float, metavar="S", help="control grid of the optimal planner (s)")
     p.add_argument("--max-iter", type=int, metavar="N", help="iteration limit of the optimal planner")
     p.add_argument("--time-limit", type=float, metavar="S", help="wall-time limit of the optimal planner (s)")

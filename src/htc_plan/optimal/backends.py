@@ -16,7 +16,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import casadi as ca
@@ -55,6 +55,8 @@ class Solution:
     iterations: int
     solve_s: float
     y: np.ndarray | None = None  # the spline coefficients (scaled), where the back-end has them
+    resume: np.ndarray | None = None  # where another solver may go on from (banded: y, or its start)
+    detail: str = ""  # the solver's own word for a status htc_plan does not name
 
     @property
     def converged(self) -> bool:
@@ -124,6 +126,7 @@ class _Nlpsol:
             opts["fatrop"] = {"max_iter": o.max_iter, "tol": o.tol, "print_level": 10 if o.verbose else 0, **limit}
         self.fn = ca.nlpsol("htc", str(solver), {"x": nlp.w, "p": nlp.par, "f": nlp.f, "g": nlp.g}, opts)
         self.verbose = o.verbose
+        self.detail = ""
         self.n_vars, self.n_cons = int(nlp.w.shape[0]), int(nlp.g.shape[0])
 
     def __call__(self, task: Task, w0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
@@ -140,7 +143,9 @@ class _Nlpsol:
         if interrupted:  # casadi turns Ctrl-C into a failed solve; make it an interrupt again
             raise KeyboardInterrupt
         stats = dict(self.fn.stats())
-        return (np.asarray(res["x"]).ravel(), float(res["f"]), SolverStatus.of(stats),
+        status = SolverStatus.of(stats)
+        self.detail = str(stats.get("return_status", "")) if status is SolverStatus.OTHER else ""
+        return (np.asarray(res["x"]).ravel(), float(res["f"]), status,
                 int(stats.get("iter_count", 0) or 0), time.perf_counter() - start)
 
 
@@ -166,7 +171,7 @@ class Shooting:
         lbg, ubg = np.tile(np.concatenate([gap, lo]), n), np.tile(np.concatenate([gap, hi]), n)
         w, f, status, iters, secs = self.nlpsol(task, w0, lbx, ubx, lbg, ubg)
         xs, us = shooting.unpack_variables(w, n, self.xs, self.us)
-        return Solution(xs, us, f, status, iters, secs)
+        return Solution(xs, us, f, status, iters, secs, detail=self.nlpsol.detail)
 
 
 class Banded:
@@ -188,7 +193,9 @@ class Banded:
         start = time.perf_counter()
         res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
                         tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
-        return self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start)
+        sol = self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start)
+        lost = res.status in (SolverStatus.DIVERGING, SolverStatus.INVALID_NUMBER) or not np.all(np.isfinite(res.y))
+        return replace(sol, resume=y0.copy() if lost else sol.y)  # from a diverged point, go on from the start
 
     def continue_with_ipopt(self, task: Task, y: np.ndarray, factors: Mapping[str, float]) -> Solution:
         """IPOPT on the same spline NLP from the point where the banded method stopped."""
@@ -198,7 +205,7 @@ class Banded:
         lbx[:fixed] = ubx[:fixed] = y[:fixed]
         lo, hi = bounds(task.k, factors)
         w, f, status, iters, secs = nlpsol(task, y, lbx, ubx, np.tile(lo, task.grid.n), np.tile(hi, task.grid.n))
-        return self._solution(w, f, status, iters, secs)
+        return replace(self._solution(w, f, status, iters, secs), detail=nlpsol.detail)
 
     def _solution(self, y: np.ndarray, f: float, status: SolverStatus, iters: int, secs: float) -> Solution:
         xs, us = spline.states_and_inputs(self.m, y.reshape(-1, spline.NB), self.grid.h)

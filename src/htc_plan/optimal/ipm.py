@@ -6,8 +6,10 @@ and the leading variables are fixed. With slacks on every finite bound and the s
 multipliers eliminated, each Newton step is one symmetric banded system (half-bandwidth w − 1)
 solved by banded Cholesky in O(N); a failed factorisation means the Hessian is not convex there,
 and it is regularised as IPOPT does (δ·I, δ raised until it factorises). Mehrotra's
-predictor-corrector sets the barrier parameter; steps keep a fraction of the distance to the
-bounds and pass IPOPT's filter on (constraint violation, barrier objective). Bounds are relaxed
+predictor-corrector sets the barrier parameter (free mode; monotone mode where it fails); steps
+keep a fraction of the distance to the bounds, are at most STEP_MAX long in the scaled variables
+(a longer Newton step is shortened, not bent by regularisation, so that slacks and variables move
+together), and pass IPOPT's filter. Bounds are relaxed
 by IPOPT's 1e-8 (relative), so a row with lo = hi is an equality the slacks can straddle.
 Termination is scaled as IPOPT's (large multipliers scale the dual and complementarity tests).
 Nothing is printed: each iteration goes to a callback. Units: whatever the stage functions use
@@ -36,10 +38,17 @@ DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
 KAPPA_SIGMA = 1e10
 DIVERGING = 1e12  # a barrier parameter or a scaled variable beyond this ends the solve
 SIGMA_INFEASIBLE, INFEASIBLE = 0.1, 1e-3  # least centring while some scaled residual exceeds INFEASIBLE
-STEP_MAX, STEP_TRIES, DELTA_STEP = 2.0, 8, 1e-4  # longest step (scaled variables) before regularising
+STEP_MAX = 2.0  # longest step of the scaled variables: a longer Newton step is shortened to it
 BOUND_RELAX = 1e-8  # IPOPT's bound_relax_factor
 S_MAX = 100.0  # IPOPT's s_max: larger mean multipliers scale the dual and complementarity tests
-STALL_ITERATIONS, STALL_STEP = 8, 1e-6  # so many steps this short with the rows still broken: infeasible
+STALL_ITERATIONS, STALL_STEP = 8, 1e-6  # so many steps this short with the rows still broken: stalled
+STATIONARY = 1e-6  # a violation whose gradient is below this share of it cannot be reduced: infeasible
+RESTORE_ITERATIONS, RESTORE_MARGIN, RESTORE_DELTA = 50, 1e-3, 1e-10  # feasibility restoration
+MAX_RESTORATIONS = 3
+FREE_PATIENCE, PROGRESS = 30, 0.9  # free mode gives up after this many iterations without 10 % progress
+MONOTONE_SHARE = 0.1  # monotone mode starts at this share of the scaled residuals (at most 0.1)
+KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5  # IPOPT's monotone barrier update
+DUAL_FLOOR = 0.1  # a primal step shorter than this shortens the dual step to it
 
 
 @dataclass(frozen=True)
@@ -49,6 +58,10 @@ class Structure:
     block: int
     window: int
     fixed: int
+
+    def __post_init__(self) -> None:
+        if self.block < 1 or self.window % self.block or self.fixed % self.block:
+            raise ValueError(f"window {self.window} and fixed {self.fixed} must be multiples of block {self.block}")
 
 
 class WindowFunctions(Protocol):
@@ -180,16 +193,16 @@ def _free_band(ab: np.ndarray, n_fixed: int) -> np.ndarray:
     return out
 
 
-def _factorise(ab: np.ndarray, delta_last: float, floor: float = 0.0) -> tuple[np.ndarray | None, float]:
-    """Banded Cholesky of ab + δ·I with the smallest δ >= floor of IPOPT's sequence that works."""
-    delta = floor
+def _factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, float]:
+    """Banded Cholesky of ab + δ·I with the smallest δ of IPOPT's sequence that works."""
+    delta = 0.0
     while delta <= DELTA_MAX:
         band = ab.copy()
         band[-1] += delta
         try:
             return cholesky_banded(band, lower=False, check_finite=False), delta
         except (LinAlgError, ValueError):
-            delta = max(DELTA_MIN, delta_last / 3, floor) if delta == 0.0 else delta * 10
+            delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
     return None, delta
 
 
@@ -331,15 +344,79 @@ def _scaling(lay: _Layout, pt: _Point) -> float:
     return max(S_MAX, total / max(count, 1)) / S_MAX
 
 
+def _violation(lay: _Layout, d: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Signed violation of the rows (N, rows): d − hi above, d − lo below, 0 inside [lo, hi]
+    narrowed by margin on each side (no more than to its middle)."""
+    half = np.where(lay.has_l & lay.has_u, (lay.hi - lay.lo) / 2, np.inf)
+    m = np.minimum(margin, half)
+    low = np.where(lay.has_l, lay.lo + m, -np.inf)
+    high = np.where(lay.has_u, lay.hi - m, np.inf)
+    return d - np.clip(d, low, high)
+
+
+def _restore(fns: WindowFunctions, lay: _Layout, par: np.ndarray, pt: _Point, mu: float
+             ) -> tuple[_Point, _Eval] | SolverStatus:
+    """Feasibility restoration (IPOPT's idea, in its simplest form): Gauss-Newton steps on the
+    squared violation ½‖v(y)‖² of the rows narrowed by RESTORE_MARGIN, each one banded solve like
+    the Newton steps, with a backtracking line search. Returns a point inside every row (slacks
+    at the rows, multipliers on the central path of mu), or INFEASIBLE where the violation stops
+    at a stationary point without reaching zero (the rows cannot all hold near here), or
+    LINE_SEARCH_FAILED."""
+    y = pt.y.copy()
+    try:
+        cost, d = fns.trial(y[lay.idx], par)
+        for _ in range(RESTORE_ITERATIONS):
+            v = _violation(lay, d, RESTORE_MARGIN)
+            phi = 0.5 * float((v * v).sum())
+            if phi == 0.0:
+                fresh = _start(fns, lay, par, y, mu)
+                return fresh, _Eval(fns, lay, par, fresh)
+            ev = _Eval(fns, lay, par, _Point(y, pt.s_l, pt.s_u, np.zeros_like(pt.lam_l), np.zeros_like(pt.lam_u)))
+            active = (v != 0).astype(float)
+            grad = lay.scatter(np.einsum("kri,kr->ki", ev.jac, v))[lay.n_fixed:]
+            if float(np.abs(grad).max(initial=0.0)) <= STATIONARY * float(np.abs(v).max()):
+                return SolverStatus.INFEASIBLE
+            blocks = np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * active[:, :, None])
+            ab = _free_band(_banded(lay.n_full, blocks, lay.block), lay.n_fixed)
+            ab[-1] += RESTORE_DELTA * max(1.0, float(ab[-1].max(initial=0.0)))
+            dy = np.zeros(lay.n_full)
+            dy[lay.n_fixed:] = cho_solve_banded((cholesky_banded(ab, lower=False, check_finite=False), False),
+                                                -grad, check_finite=False)
+            dy *= min(1.0, STEP_MAX / max(float(np.abs(dy).max(initial=0.0)), 1e-300))
+            slope, alpha = float(grad @ dy[lay.n_fixed:]), 1.0
+            for _ in range(MAX_BACKTRACKS):
+                trial = fns.trial((y + alpha * dy)[lay.idx], par)[1]
+                v_t = _violation(lay, trial, RESTORE_MARGIN)
+                if np.all(np.isfinite(v_t)) and 0.5 * float((v_t * v_t).sum()) <= phi + ARMIJO * alpha * slope:
+                    break
+                alpha *= 0.5
+            else:
+                return SolverStatus.LINE_SEARCH_FAILED
+            y, d = y + alpha * dy, trial
+    except (FloatingPointError, LinAlgError, ValueError):
+        return SolverStatus.LINE_SEARCH_FAILED
+    return SolverStatus.LINE_SEARCH_FAILED
+
+
+def _monotone_mu(mu: float, p_inf: float, d_inf: float) -> float:
+    """The fixed barrier parameter when free mode gives up: no lower than the residuals call for."""
+    return max(mu, MONOTONE_SHARE * min(1.0, max(p_inf, d_inf)))
+
+
 def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
           structure: Structure, max_iter: int = 200, tol: float = 1e-10, mu0: float = 1e-3,
           deadline: float = math.inf, callback: Callable[[Iterate], None] | None = None) -> IpmResult:
     """Solve from y0 (the full vector; its first structure.fixed entries stay) with bounds lo, hi
     (N, rows), ±inf where a row has none.
 
-    Converged when the constraint residual is below 10·tol, the dual residual below 100·tol·s and
-    every complementarity product below tol·s, s being IPOPT's multiplier scaling (all in the
-    stage functions' scaled units). A failure is a status, never an exception."""
+    Free mode first (Mehrotra's predictor-corrector sets the barrier target each iteration); where
+    its line search fails or it stops making progress, monotone mode, as IPOPT's adaptive strategy
+    falls back: a fixed barrier parameter μ, Newton steps to its central path, the filter restarted
+    for each barrier subproblem, μ lowered (×0.2, or to μ^1.5) once the subproblem is solved to
+    10·μ. Converged when the constraint residual is below 10·tol, the dual residual below
+    100·tol·s and every complementarity product below tol·s, s being IPOPT's multiplier scaling
+    (all in the stage functions' scaled units). A failure is a status, never an exception, and
+    the result holds the last point where the functions could be evaluated."""
     lay = _Layout.of(par.shape[0], lo, hi, structure)
     it, p_inf, d_inf, c_inf, f = 0, math.inf, math.inf, math.inf, math.nan
     try:
@@ -349,6 +426,8 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         return IpmResult(y0.copy(), SolverStatus.INVALID_NUMBER, 0, f, p_inf, d_inf, c_inf)
     filt = _Filter()
     delta, short_steps = 0.0, 0
+    monotone, mu_fixed, restorations = False, 0.0, 0
+    best_error, since_best = math.inf, 0
     status = SolverStatus.MAX_ITERATIONS
     for it in range(max_iter + 1):
         f = ev.f
@@ -366,7 +445,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
             status = SolverStatus.DIVERGING
             break
         if callback is not None:
-            callback(Iterate(it, f, p_inf, d_inf, mu, delta))
+            callback(Iterate(it, f, p_inf, d_inf, mu_fixed if monotone else mu, delta))
         scale = _scaling(lay, pt)
         if p_inf <= 10 * tol and d_inf <= 100 * tol * scale and c_inf <= tol * scale:
             status = SolverStatus.SUCCEEDED
@@ -376,34 +455,59 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         if time.perf_counter() > deadline:
             status = SolverStatus.TIME_LIMIT
             break
+        error = max(p_inf, d_inf / scale, c_inf / scale)
+        best_error, since_best = (error, 0) if error < PROGRESS * best_error else (best_error, since_best + 1)
+        if not monotone and since_best >= FREE_PATIENCE:  # free mode makes no progress
+            monotone, mu_fixed = True, _monotone_mu(mu, p_inf, d_inf / scale)
+            filt = _Filter()
+        if monotone:
+            barrier_error = max(p_inf, d_inf / scale, float(np.abs(comp - mu_fixed).max(initial=0.0)) / scale)
+            while barrier_error <= KAPPA_EPS * mu_fixed and mu_fixed > tol / 10:  # next barrier subproblem
+                mu_fixed = max(tol / 10, min(KAPPA_MU * mu_fixed, mu_fixed**THETA_MU))
+                barrier_error = max(p_inf, d_inf / scale, float(np.abs(comp - mu_fixed).max(initial=0.0)) / scale)
+                filt = _Filter()
         sig = np.where(lay.has_l, pt.lam_l / pt.s_l, 0.0) + np.where(lay.has_u, pt.lam_u / pt.s_u, 0.0)
         blocks = ev.hess + np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * sig[:, :, None])
         ab = _free_band(_banded(lay.n_full, blocks, lay.block), lay.n_fixed)
-        floor = 0.0
-        for _ in range(STEP_TRIES):  # a step far beyond the scaled unit: regularise towards gradient steps
-            chol, delta = _factorise(ab, delta, floor)
-            if chol is None:
-                break
-            nt = _Newton(lay, ev, pt, chol, (r_l, r_u, r_d))
-            st, target, ap, ad = _predictor_corrector(nt, comp.size, mu, tol, p_inf > INFEASIBLE)
-            if np.abs(st.y).max(initial=0.0) <= STEP_MAX:
-                break
-            floor = max(10 * delta, DELTA_STEP)
+        chol, delta = _factorise(ab, delta)
         if chol is None:
             status = SolverStatus.REGULARISATION_FAILED
             break
+        nt = _Newton(lay, ev, pt, chol, (r_l, r_u, r_d))
+        if monotone:
+            st = nt.step(pt.s_l * pt.lam_l - mu_fixed, pt.s_u * pt.lam_u - mu_fixed)
+            target = mu_fixed
+            ap, ad = nt.max_steps(st, max(TAU_MIN, 1.0 - mu_fixed))
+        else:
+            st, target, ap, ad = _predictor_corrector(nt, comp.size, mu, tol, p_inf > INFEASIBLE)
+        ap = min(ap, STEP_MAX / max(float(np.abs(st.y).max(initial=0.0)), 1e-300))  # no step longer than STEP_MAX
         alpha = filt.search(fns, lay, par, nt, st, ap, target)
         if alpha is None:
-            status = SolverStatus.LINE_SEARCH_FAILED
+            if not monotone:  # as IPOPT's adaptive strategy: fall back to a fixed barrier parameter
+                monotone, mu_fixed = True, _monotone_mu(mu, p_inf, d_inf / scale)
+                filt = _Filter()
+                continue
+            if restorations < MAX_RESTORATIONS:
+                restorations += 1
+                restored = _restore(fns, lay, par, pt, mu_fixed)
+                if not isinstance(restored, SolverStatus):
+                    pt, ev = restored
+                    filt = _Filter()
+                    continue
+                status = restored
+            else:
+                status = SolverStatus.LINE_SEARCH_FAILED
             break
         short_steps = short_steps + 1 if (alpha < STALL_STEP and p_inf > INFEASIBLE) else 0
         if short_steps >= STALL_ITERATIONS:
-            status = SolverStatus.INFEASIBLE
+            restored = _restore(fns, lay, par, pt, mu_fixed or mu)
+            status = restored if isinstance(restored, SolverStatus) else SolverStatus.LINE_SEARCH_FAILED
             break
-        pt = _safeguarded(lay, pt.moved(st, alpha, ad), target)
+        moved = _safeguarded(lay, pt.moved(st, alpha, min(ad, max(alpha, DUAL_FLOOR))), target)
         try:
-            ev = _Eval(fns, lay, par, pt)
-        except FloatingPointError:
+            ev = _Eval(fns, lay, par, moved)
+        except FloatingPointError:  # keep the last point where the functions could be evaluated
             status = SolverStatus.INVALID_NUMBER
             break
+        pt = moved
     return IpmResult(pt.y, status, it, f, p_inf, d_inf, c_inf)

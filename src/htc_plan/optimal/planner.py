@@ -97,9 +97,9 @@ class _Run:
         sol = self.solver.solve(self.task, x, u, factors)
         self.iterations, self.solve_s = self.iterations + sol.iterations, self.solve_s + sol.solve_s
         if (isinstance(self.solver, Banded) and not sol.converged and sol.status is not SolverStatus.TIME_LIMIT
-                and sol.y is not None):
+                and sol.resume is not None and time.perf_counter() < self.task.deadline):
             # The banded method has no feasibility restoration: IPOPT goes on from where it stopped.
-            more = self.solver.continue_with_ipopt(self.task, sol.y, factors)
+            more = self.solver.continue_with_ipopt(self.task, sol.resume, factors)
             self.handovers.append(Handover(sol.status, more.status, more.iterations))
             self.iterations, self.solve_s = self.iterations + more.iterations, self.solve_s + more.solve_s
             sol = replace(more, solve_s=sol.solve_s + more.solve_s)
@@ -150,8 +150,8 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
         factors = tightened(factors, broken)
         best, rounds = run.attempt(best.sol.x, best.sol.u, factors), rounds + 1
     kept = _keep_warm_start(run, u_guess, best)
+    report = _report(run, best, kept, setup, rounds, tried, factors, solver)
     chosen = kept or best
-    report = _report(run, chosen, kept is not None, setup, rounds, tried, factors, solver)
     settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": str(s.solver),
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
     return make_plan(t_out, chosen.plan.joints, run.g_ref, m, "optimal", report, settings)
@@ -168,17 +168,19 @@ def _keep_warm_start(run: _Run, u_guess: np.ndarray, best: _Attempt) -> _Attempt
     return kept if kept.ver.ok and (not best.ver.ok or score < best.sol.objective) else None
 
 
-def _report(run: _Run, best: _Attempt, kept: bool, setup_s: float, rounds: int, tried: list[str],
+def _report(run: _Run, best: _Attempt, kept: _Attempt | None, setup_s: float, rounds: int, tried: list[str],
             factors: Mapping[str, float], solver: object) -> SolverReport:
+    """The solver's word on its best attempt (status, dynamics gap), and the outcome of the plan
+    that is kept (the warm start's own where it keeps every limit and scores better)."""
     sol, ver = best.sol, best.ver
     finite = bool(np.all(np.isfinite(sol.x)) and np.all(np.isfinite(sol.u)) and math.isfinite(sol.objective))
     gap = float(np.abs(best.x - sol.x).max()) if finite else float("nan")  # dynamics residual
-    if kept:
+    if kept is not None:
         success, message = True, "the warm start keeps every limit and scores better than the solver's point"
     elif not finite:
         success, message = False, "the solver returned NaN or inf"
     elif not sol.converged:
-        success, message = False, sol.status.failure(run.problem.settings.time_limit_s)
+        success, message = False, sol.status.failure(run.problem.settings.time_limit_s, sol.detail)
     elif not ver.ok:
         broken = ", ".join(c.name for c in ver.violated)
         success, message = False, f"limits broken on the output grid after {rounds} tightenings: {broken}"
@@ -186,11 +188,11 @@ def _report(run: _Run, best: _Attempt, kept: bool, setup_s: float, rounds: int, 
         success, message = True, "converged; every limit holds on the output grid"
     return SolverReport(
         success=success, status=str(sol.status), message=message, iterations=run.iterations,
-        objective=sol.objective, constraint_violation=gap, setup_s=setup_s, solve_s=run.solve_s,
+        objective=(kept or best).sol.objective, constraint_violation=gap, setup_s=setup_s, solve_s=run.solve_s,
         extra={"nlp_variables": solver.n_vars, "nlp_constraints": solver.n_cons, "tighten_rounds": rounds,
                "guesses_tried": tried, "limit_factors": [round(factors.get(n, 1.0), 6) for n in FACTOR_ORDER],
                "limit_factors_by_name": {k: round(v, 6) for k, v in factors.items()},
-               "intervals": run.grid.n, "warm_start_kept": kept,
+               "intervals": run.grid.n, "warm_start_kept": kept is not None,
                "fallbacks_to_ipopt": [str(h.reason) for h in run.handovers],
                "handovers": [h.as_dict() for h in run.handovers]},
     )

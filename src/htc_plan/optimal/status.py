@@ -37,11 +37,11 @@ class SolverStatus(StrEnum):
             return SolverStatus.TIME_LIMIT
         return SolverStatus.OTHER
 
-    def failure(self, time_limit_s: float | None) -> str:
-        """Why a solve that ended so did not converge, for the user."""
+    def failure(self, time_limit_s: float | None, detail: str = "") -> str:
+        """Why a solve that ended so did not converge, for the user (detail: the solver's own word)."""
         if self is SolverStatus.TIME_LIMIT:
             return f"the solver did not converge within the time limit of {time_limit_s or 0:g} s"
-        return _FAILURES.get(self, "the solver did not converge") + f" [{self.value}]"
+        return _FAILURES.get(self, "the solver did not converge") + f" [{detail or self.value}]"
 
 
 _FAILURES = {
