@@ -31,6 +31,7 @@ TIGHTEN_ROUNDS = 4
 FACTOR_ORDER = ("gx.onset", "gy.onset", "gz.onset", "gx.range", "gy.range", "gz.range", "arm.acceleration",
                 "roll.acceleration", "pitch.acceleration", "arm.speed", "roll.angle", "pitch.angle")
 SETTLED_ERROR_G = 0.02  # an error this large on a settled plateau means a poor local minimum
+NEAR_REST_G = 1.05  # below this |G| the arm is near rest, where it tracks slowly by geometry
 
 
 def objective(problem: Problem, grid: Grid, x: np.ndarray, u: np.ndarray) -> float:
@@ -42,13 +43,16 @@ def objective(problem: Problem, grid: Grid, x: np.ndarray, u: np.ndarray) -> flo
 
 def _settled_error(plan: Plan, settle_s: float = 2.0) -> float:
     """Largest |G error| (g) where the demand is constant for settle_s before and after: a good
-    optimum tracks there exactly whenever the level is within the machine's ranges."""
+    optimum tracks there exactly whenever the level is within the machine's ranges. Plateaus
+    near 1 g are left out: there the arm is near rest, and bringing it to rest takes longer than
+    settle_s without any fault of the optimum (its deceleration adds a tangential load)."""
     g_ref, t = plan.g_ref, plan.t
     step = np.any(np.abs(np.diff(g_ref, axis=0)) > 1e-12, axis=1)  # changes between i and i+1
     idx = np.arange(len(t))
     last = np.maximum.accumulate(np.where(np.concatenate([[False], step]), idx, 0))
     nxt = np.minimum.accumulate(np.where(np.concatenate([step, [False]]), idx, len(t) - 1)[::-1])[::-1]
     settled = ((t - t[last]) >= settle_s) & ((t[nxt] - t) >= settle_s)
+    settled &= np.linalg.norm(g_ref, axis=1) >= NEAR_REST_G
     return float(np.abs(plan.g - g_ref)[settled].max()) if settled.any() else 0.0
 
 
