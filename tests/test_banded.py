@@ -10,7 +10,7 @@ from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
 from htc_plan.optimal import declaration, ipm, shooting, spline
-from htc_plan.optimal.grid import control_grid, parameters, rollout, stage_parameters
+from htc_plan.optimal.grid import control_grid, rollout, stage_parameters
 from htc_plan.optimal.planner import objective, plan_optimal
 from htc_plan.optimal.status import SolverStatus
 from htc_plan.optimal.warmstart import initial_state
@@ -21,7 +21,7 @@ H = 0.05
 
 def random_trajectory(n: int, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
-    x0 = np.array([2.0, 0.3, 0.4, -0.2, -0.3, 0.1])
+    x0 = np.array([2.0, 0.3, 0.4, -0.2, 1.5, -0.3, 0.1, -2.0])
     u = rng.normal(size=(n, 3)) * np.array([5.0, 2.0, 3.0])
     return rollout(x0, u, H), u
 
@@ -42,10 +42,10 @@ def test_both_forms_evaluate_the_one_declaration():
     x, u = random_trajectory(n)
     t = np.linspace(0, n * H, 5)
     g = np.column_stack([np.linspace(0, 1, 5), np.linspace(0.5, -0.5, 5), np.linspace(1.5, 4, 5)])
-    p = Problem("t", M, Demand(t, g)).with_settings(weights=(1.0, 2.0, 0.5))
+    p = Problem("t", M, Demand(t, g)).with_settings(weights=(1.0, 2.0, 0.5), regularisation=1e-6)
     grid = control_grid(p)
     assert grid.n == n
-    par = stage_parameters(parameters(p, grid))
+    par = stage_parameters(p, grid)
     fns = spline.stage_functions(M, n, H, (1.0, 2.0, 0.5), 1e-6)
     c = spline.coefficients_from_states(M, x, H).ravel()
     idx = spline.NB * np.arange(n)[:, None] + np.arange(spline.WINDOW)[None, :]
@@ -62,8 +62,7 @@ def test_both_forms_evaluate_the_one_declaration():
 
 
 def test_every_row_is_a_named_limit_of_verify():
-    """The declared rows carry the names verify gives the same limits (arm.jerk: a safeguard that
-    verify does not check yet), with the machine's bounds."""
+    """The declared rows carry the names verify gives the same limits, with the machine's bounds."""
     from htc_plan.model.plan import make_plan
     from htc_plan.optimal.grid import dense
 
@@ -71,7 +70,7 @@ def test_every_row_is_a_named_limit_of_verify():
     grid = control_grid(Problem("t", M, Demand(np.array([0.0, 0.5]), np.tile([0.0, 0.0, 1.5], (2, 1)))))
     t = np.linspace(0, 0.5, 101)
     names = {c.name for c in verify(make_plan(t, dense(grid, x, u, t), np.zeros((101, 3)), M, "t"), M).checks}
-    assert set(declaration.ROW_NAMES) - names == {"arm.jerk"}
+    assert set(declaration.ROW_NAMES) <= names
     lim = declaration.limits(M)
     assert lim["pitch.acceleration"] == (-8.0, 8.0) and lim["gz.range"] == (-3.0, 16.0)  # Table 1, model.md
     assert lim["gz.onset"] == (-14.5, 14.5) and lim["arm.speed"] == (-4.42, 4.42)
@@ -84,7 +83,8 @@ def test_tightening_scales_one_limit_by_name():
     lo2, hi2 = declaration.bounds(k, factors, margin=1.0)
     changed = [n for n, a, b in zip(declaration.ROW_NAMES, hi, hi2, strict=True) if a != b]
     assert changed == ["pitch.acceleration"]
-    assert hi2[-1] == pytest.approx(hi[-1] * 0.995 * 0.5)
+    i = declaration.ROW_NAMES.index("pitch.acceleration")
+    assert hi2[i] == pytest.approx(hi[i] * 0.995 * 0.5)
 
 
 def test_banded_assembly_equals_dense():
@@ -92,12 +92,12 @@ def test_banded_assembly_equals_dense():
     n, nb, w = 6, spline.NB, spline.WINDOW
     blocks = rng.normal(size=(n, w, w))
     blocks = blocks + blocks.transpose(0, 2, 1)
-    n_full = nb * (n + 2)
+    n_full, fixed = nb * (n - 1) + w, spline.STRUCTURE.fixed
     dense = np.zeros((n_full, n_full))
     for k in range(n):
         dense[nb * k: nb * k + w, nb * k: nb * k + w] += blocks[k]
-    ab = ipm._free_band(ipm._banded(n_full, blocks, nb), 2 * nb)
-    free = dense[2 * nb:, 2 * nb:]
+    ab = ipm._free_band(ipm._banded(n_full, blocks, nb), fixed)
+    free = dense[fixed:, fixed:]
     rebuilt = np.zeros_like(free)
     for r in range(w):
         off = w - 1 - r
@@ -133,7 +133,7 @@ def test_solver_result_fields():
     fns = spline.stage_functions(M, grid.n, grid.h, (1.0, 1.0, 1.0), 1e-6)
     lo, hi = declaration.bounds(declaration.data(M, grid.h, (1.0, 1.0, 1.0), 1e-6), margin=1.0)
     c0 = spline.coefficients_from_states(M, x, grid.h).ravel()
-    par = stage_parameters(parameters(p, grid))
+    par = stage_parameters(p, grid)
     res = ipm.solve(fns, par, c0, np.tile(lo, (grid.n, 1)), np.tile(hi, (grid.n, 1)), spline.STRUCTURE, tol=1e-10)
     assert res.success and res.status is SolverStatus.SUCCEEDED
     assert res.primal_infeasibility <= 1e-9 and res.dual_infeasibility <= 1e-8 and res.complementarity <= 1e-10
@@ -194,14 +194,18 @@ def test_the_warm_start_tracker_is_stable_on_every_grid(h):
     any control grid the settings allow (it diverged on a 0.5 s grid with a 0.2 s time constant)."""
     n = int(round(60 / h))
     t = h * np.arange(n + 1)
-    x = np.zeros((n + 1, 6))
-    x[:, 0] = 2.0 + 0.5 * np.sin(t / 5)
-    x[:, 1] = 0.1 * np.cos(t / 5)
-    x[:, 2], x[:, 3] = 0.8 * np.sin(t / 7), 0.8 / 7 * np.cos(t / 7)
-    x[:, 4], x[:, 5] = 0.3 * np.cos(t / 3), -0.1 * np.sin(t / 3)
-    xs, _ = spline.states_and_inputs(M, spline.tracked_coefficients(M, x, h), h)
+    x = np.zeros((n + 1, 8))
+    x[:, 0], x[:, 1] = 2.0 + 0.5 * np.sin(t / 5), 0.1 * np.cos(t / 5)
+    x[:, 2], x[:, 3], x[:, 4] = 0.8 * np.sin(t / 7), 0.8 / 7 * np.cos(t / 7), -0.8 / 49 * np.sin(t / 7)
+    x[:, 5], x[:, 6], x[:, 7] = 0.3 * np.cos(t / 3), -0.1 * np.sin(t / 3), -0.1 / 3 * np.cos(t / 3)
+    xs, us = spline.states_and_inputs(M, spline.tracked_coefficients(M, x, h), h)
     assert np.all(np.isfinite(xs))
-    assert np.abs(xs[:, [0, 2, 4]] - x[:, [0, 2, 4]]).max() < 0.05
+    assert np.abs(xs[:, [0, 2, 5]] - x[:, [0, 2, 5]]).max() < 0.05
+    lim = declaration.limits(M)
+    for col, name in ((1, "arm.acceleration"), (4, "roll.acceleration"), (7, "pitch.acceleration")):
+        assert np.abs(xs[:, col]).max() <= lim[name][1]
+    for col, name in enumerate(("arm.jerk", "roll.jerk", "pitch.jerk")):
+        assert np.abs(us[:, col]).max() <= lim[name][1] * (1 + 1e-9)
 
 
 def test_a_locked_joint_is_planned(tmp_path):

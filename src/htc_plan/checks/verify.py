@@ -103,7 +103,8 @@ def check_range(
 
 
 def onset_rates(t: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Onset rates (g/s) between consecutive samples, stamped at each interval's end."""
+    """Rates of change (per s: g/s for G, rad/s³ for accelerations) between consecutive samples,
+    stamped at each interval's end."""
     return t[1:], np.diff(g, axis=0) / np.diff(t)[:, None]
 
 
@@ -116,6 +117,10 @@ def verify(plan: Plan, machine: Machine) -> Verification:
         acc = plan.column({"arm": "psi_dd", "roll": "phi_dd", "pitch": "theta_dd"}[joint.name])
         a = joint.max_acceleration
         checks.append(check_range(f"{joint.name}.acceleration", "rad/s²", t, acc, -a, a))
+        if joint.max_jerk is not None and len(t) > 1:  # from the acceleration column, between samples
+            tj, jerk = onset_rates(t, acc[:, None])
+            checks.append(check_range(f"{joint.name}.jerk", "rad/s³", tj, jerk[:, 0], -joint.max_jerk,
+                                      joint.max_jerk))
     v = machine.arm.max_speed if machine.arm.max_speed is not None else np.inf
     checks.append(check_range("arm.speed", "rad/s", t, plan.column("psi_d"), -v, v))
     for joint, col in ((machine.roll, "phi"), (machine.pitch, "theta")):

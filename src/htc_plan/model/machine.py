@@ -18,13 +18,15 @@ AXES = ("gx", "gy", "gz")
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Limits of one joint. Angles in rad, speed in rad/s, acceleration in rad/s²; None = unbounded."""
+    """Limits of one joint. Angles in rad, speed in rad/s, acceleration in rad/s², jerk in rad/s³;
+    None = unbounded."""
 
     name: str
     max_acceleration: float
     max_speed: float | None = None
     min_angle: float | None = None
     max_angle: float | None = None
+    max_jerk: float | None = None
 
 
 @dataclass(frozen=True)
@@ -97,7 +99,7 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
 
     def joint(name: str, angle_range: bool, speed: bool) -> JointLimits:
         t = top.table(name, required=True)
-        keys = ["max_acceleration_rad_per_s2"]
+        keys = ["max_acceleration_rad_per_s2", "max_jerk_rad_per_s3"]
         keys += ["max_speed_rad_per_s"] if speed else []
         keys += ["min_angle_rad", "max_angle_rad"] if angle_range else []
         t.check_keys(keys)
@@ -111,7 +113,9 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
                 raise t.fail("max_angle_rad", hi, f"must be greater than min_angle_rad ({lo:g})")
             if not lo <= 0.0 <= hi:
                 raise t.fail("min_angle_rad", lo, "the range must contain 0 (the upright cabin)")
-        return JointLimits(name, acc, top_speed, lo, hi)
+        # no max_jerk_rad_per_s3: the joint's jerk is unlimited
+        jerk = t.number("max_jerk_rad_per_s3", positive=True, high=1e5) if t.has("max_jerk_rad_per_s3") else None
+        return JointLimits(name, acc, top_speed, lo, hi, jerk)
 
     def axis(name: str, rest_g: float) -> AxisLimits:
         t = top.table(name, required=True)

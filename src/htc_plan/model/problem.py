@@ -58,7 +58,7 @@ class PlannerSettings:
     arm_offset: ArmOffset = ArmOffset.REVERSAL
     control_dt_s: float = 0.05
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    regularisation: float = 1e-6
+    regularisation: float = 1e-4
     solver: Solver = Solver.BANDED
     warm_start: WarmStart = WarmStart.ANALYTIC
     max_iter: int = 500

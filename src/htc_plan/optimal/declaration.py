@@ -2,10 +2,16 @@
 
 Everything the optimal planner solves is written here, for one control interval [t_k, t_k+h]:
 
-    states   x = (ψ̇, ψ̈, φ, φ̇, θ, θ̇)          arm speed and acceleration, roll, pitch and their rates
-    controls u = (ψ⃛, φ̈, θ̈)                    arm jerk, roll and pitch accelerations (constant on the interval)
-    cost     w_k·|G(x_k) − G_ref,k|²_W + w_k+1·|G(x_k+1) − G_ref,k+1|²_W + ρ·h·|u/u_scale|²
+    states   x = (ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈)   arm speed and acceleration; roll and pitch angle, rate, acceleration
+    controls u = (ψ⃛, φ⃛, θ⃛)                    the three jerks, constant on the interval (chains of integrators)
+    cost     h/6·(|e(t_k)|² + 4·|e(t_k + h/2)|² + |e(t_k+1)|²)_W + ρ·h·|u/u_scale|²,  e = G − G_ref
     limits   every row below, by the name `verify` gives the same limit
+
+The tracking error and the onset rates are evaluated at the interval's midpoint too (Simpson's
+rule for the error's time integral): with nodes alone the objective cannot see what the cabin
+does between them, and the optimum would be free to wiggle there. Accelerations are states, so
+they are continuous and their limits hold wherever they hold at the nodes (they are linear in
+between); the jerks are the controls and carry the drive's jerk limits.
 
 The shooting form (`shooting`, for IPOPT and fatrop) and the spline form (`spline`, for the banded
 interior-point method) both call `stage` with the interval's end states and control in their own
@@ -25,8 +31,9 @@ import numpy as np
 from ..model.kinematics import cabin_g, cabin_g_rate
 from ..model.machine import AXES, Machine
 
-NX, NU = 6, 3  # states and controls of one interval
-NPAR = 8  # stage parameters: G_ref at both ends (6), the two nodes' trapezoid weights (s)
+NX, NU = 8, 3  # states and controls of one interval
+NPAR = 9  # stage parameters: G_ref at the start, the midpoint and the end of the interval
+ARM, ROLL, PITCH = (0, 1), (2, 3, 4), (5, 6, 7)  # state columns of each joint's chain
 MARGIN = 1 - 1e-6  # bounds shrunk by this: keeps the solver's tolerance and round-off inside
 TRACK_RATE = 2.0  # rad/s, the scale of roll and pitch rates (no machine limit; a typical magnitude)
 
@@ -46,12 +53,14 @@ class Data:
     g_high: Any
     arm_speed: Any  # rad/s (inf: no limit)
     arm_acceleration: Any  # rad/s²
-    arm_jerk: Any  # rad/s³
     roll_acceleration: Any
     pitch_acceleration: Any
+    arm_jerk: Any  # rad/s³ (inf: no limit)
+    roll_jerk: Any
+    pitch_jerk: Any
     roll_range: Any  # (2,) rad (±inf: no limit)
     pitch_range: Any
-    x_scale: Any  # (6,) physical state = scale × scaled state
+    x_scale: Any  # (8,) physical state = scale × scaled state
     u_scale: Any  # (3,)
 
 
@@ -75,17 +84,25 @@ def pack(d: Data) -> np.ndarray:
 
 
 def jerk_bound(m: Machine) -> float:
-    """A numerical safeguard on the arm's jerk (rad/s³), ten times the jerk whose tangential load
-    alone would change G at the fastest onset limit; the onset limits bind long before it."""
+    """A numerical safeguard on the arm's jerk (rad/s³) where the machine sets none: ten times the
+    jerk whose tangential load alone would change G at the fastest onset limit."""
     return 10.0 * max(a.max_onset for a in m.axes) * m.gravity_m_per_s2 / m.arm_length_m
 
 
+def _jerk_scale(j: Any, fallback: float) -> float:
+    """A joint's jerk limit, or where it has none fallback (rad/s³): the scale of its control."""
+    return j.max_jerk if j.max_jerk is not None else fallback
+
+
 def state_scale(m: Machine) -> np.ndarray:
-    return np.array([m.arm.max_speed or 4.0, max(m.arm.max_acceleration, 1e-3), 1.0, TRACK_RATE, 1.0, TRACK_RATE])
+    acc = [max(j.max_acceleration, 1e-3) for j in m.joints]
+    return np.array([m.arm.max_speed or 4.0, acc[0], 1.0, TRACK_RATE, acc[1], 1.0, TRACK_RATE, acc[2]])
 
 
 def control_scale(m: Machine) -> np.ndarray:
-    return np.array([jerk_bound(m), max(m.roll.max_acceleration, 1e-3), max(m.pitch.max_acceleration, 1e-3)])
+    acc = [max(j.max_acceleration, 1e-3) for j in m.joints]
+    return np.array([_jerk_scale(m.arm, jerk_bound(m)), _jerk_scale(m.roll, 20.0 * acc[1]),
+                     _jerk_scale(m.pitch, 20.0 * acc[2])])
 
 
 def _range(j: Any) -> tuple[float, float]:
@@ -98,8 +115,9 @@ def data(m: Machine, h: float, weights: tuple[float, float, float], reg: float) 
         h=h, weights=weights, reg=reg, arm_length_m=m.arm_length_m, gravity_m_per_s2=m.gravity_m_per_s2,
         onset=[a.max_onset for a in m.axes], g_low=[a.min_g for a in m.axes], g_high=[a.max_g for a in m.axes],
         arm_speed=m.arm.max_speed if m.arm.max_speed is not None else np.inf,
-        arm_acceleration=m.arm.max_acceleration, arm_jerk=jerk_bound(m),
-        roll_acceleration=m.roll.max_acceleration, pitch_acceleration=m.pitch.max_acceleration,
+        arm_acceleration=m.arm.max_acceleration, roll_acceleration=m.roll.max_acceleration,
+        pitch_acceleration=m.pitch.max_acceleration, arm_jerk=_jerk_scale(m.arm, jerk_bound(m)),
+        roll_jerk=_jerk_scale(m.roll, np.inf), pitch_jerk=_jerk_scale(m.pitch, np.inf),
         roll_range=_range(m.roll), pitch_range=_range(m.pitch), x_scale=state_scale(m), u_scale=control_scale(m)))
 
 
@@ -126,30 +144,53 @@ class Stage:
         return sum(self.costs.values())
 
 
+def integrate(x: Any, u: Any, h: Any) -> list[Any]:
+    """The state after h seconds of constant jerks u from x, exactly (numpy or casadi): the arm's
+    speed and acceleration, roll's and pitch's angle, rate and acceleration."""
+    v, a = x[0], x[1]
+    out = [v + h * a + h * h / 2 * u[0], a + h * u[0]]
+    for i, (p, r, acc) in ((1, ROLL), (2, PITCH)):
+        out += [x[p] + h * x[r] + h * h / 2 * x[acc] + h**3 / 6 * u[i],
+                x[r] + h * x[acc] + h * h / 2 * u[i], x[acc] + h * u[i]]
+    return out
+
+
+def cabin_g_of(x: Any, c: Data) -> Any:
+    """Eq 5.3 at state x: (Gx, Gy, Gz) in g."""
+    return ca.vertcat(*cabin_g(x[0], x[1], x[2], x[5], c.arm_length_m, c.gravity_m_per_s2))
+
+
+def onset_of(x: Any, u: Any, c: Data) -> tuple[Any, Any, Any]:
+    """The onset rates (g/s) at state x under jerks u."""
+    return cabin_g_rate(x[0], x[1], u[0], x[2], x[3], x[5], x[6], c.arm_length_m, c.gravity_m_per_s2)
+
+
 def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data) -> Stage:
-    """The interval's cost terms and limit rows from its start and end states and its control
-    (physical units), its parameters p (NPAR) and the problem's data c."""
-    d, g = c.arm_length_m, c.gravity_m_per_s2
-    g0 = ca.vertcat(*cabin_g(x0[0], x0[1], x0[2], x0[4], d, g))
-    g1 = ca.vertcat(*cabin_g(x1[0], x1[1], x1[2], x1[4], d, g))
-    rate0 = cabin_g_rate(x0[0], x0[1], u[0], x0[2], x0[3], x0[4], x0[5], d, g)  # onset at the start
-    rate1 = cabin_g_rate(x1[0], x1[1], u[0], x1[2], x1[3], x1[4], x1[5], d, g)  # and at the end
-    e0, e1, v = g0 - p[0:3], g1 - p[3:6], u / c.u_scale
+    """The interval's cost terms and limit rows from its start and end states and its jerks
+    (physical units), its parameters p (NPAR: G_ref at start, midpoint, end) and the data c."""
+    xm = ca.vertcat(*integrate(x0, u, c.h / 2))  # the state at the interval's midpoint, exactly
+    e0, em, e1 = cabin_g_of(x0, c) - p[0:3], cabin_g_of(xm, c) - p[3:6], cabin_g_of(x1, c) - p[6:9]
+    g1 = cabin_g_of(x1, c)
+    v = u / c.u_scale
     costs = {
-        "tracking": p[6] * ca.dot(c.weights, e0 * e0) + p[7] * ca.dot(c.weights, e1 * e1),  # g²·s
+        "tracking": c.h / 6 * (ca.dot(c.weights, e0 * e0) + 4 * ca.dot(c.weights, em * em)
+                               + ca.dot(c.weights, e1 * e1)),  # g²·s, Simpson's rule
         "regularisation": c.reg * c.h * ca.dot(v, v),
     }
+    onsets = [onset_of(x, u, c) for x in (x0, xm, x1)]
     rows = (
-        *(Row(f"{a}.onset", rate0[i], -c.onset[i], c.onset[i], c.onset[i]) for i, a in enumerate(AXES)),
-        *(Row(f"{a}.onset", rate1[i], -c.onset[i], c.onset[i], c.onset[i]) for i, a in enumerate(AXES)),
+        *(Row(f"{a}.onset", rate[i], -c.onset[i], c.onset[i], c.onset[i])
+          for rate in onsets for i, a in enumerate(AXES)),  # at the start, midpoint and end
         *(Row(f"{a}.range", g1[i], c.g_low[i], c.g_high[i]) for i, a in enumerate(AXES)),
         Row("arm.speed", x1[0], -c.arm_speed, c.arm_speed, c.x_scale[0]),
         Row("arm.acceleration", x1[1], -c.arm_acceleration, c.arm_acceleration, c.x_scale[1]),
         Row("roll.angle", x1[2], c.roll_range[0], c.roll_range[1]),
-        Row("pitch.angle", x1[4], c.pitch_range[0], c.pitch_range[1]),
+        Row("roll.acceleration", x1[4], -c.roll_acceleration, c.roll_acceleration, c.x_scale[4]),
+        Row("pitch.angle", x1[5], c.pitch_range[0], c.pitch_range[1]),
+        Row("pitch.acceleration", x1[7], -c.pitch_acceleration, c.pitch_acceleration, c.x_scale[7]),
         Row("arm.jerk", u[0], -c.arm_jerk, c.arm_jerk, c.u_scale[0]),
-        Row("roll.acceleration", u[1], -c.roll_acceleration, c.roll_acceleration, c.u_scale[1]),
-        Row("pitch.acceleration", u[2], -c.pitch_acceleration, c.pitch_acceleration, c.u_scale[2]),
+        Row("roll.jerk", u[1], -c.roll_jerk, c.roll_jerk, c.u_scale[1]),
+        Row("pitch.jerk", u[2], -c.pitch_jerk, c.pitch_jerk, c.u_scale[2]),
     )
     return Stage(costs, rows)
 

@@ -7,8 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.problem import Problem
-from .declaration import NPAR, NX
-from .shooting import integrate
+from .declaration import NX, PITCH, ROLL, integrate
 
 
 @dataclass(frozen=True)
@@ -30,24 +29,11 @@ def control_grid(problem: Problem) -> Grid:
     return Grid(float(problem.demand.t[0]), duration / n, n)
 
 
-def parameters(problem: Problem, grid: Grid) -> np.ndarray:
-    """Per node: G_ref (3) and the trapezoid weight (s): (n+1, 4)."""
-    ref = problem.demand.sample(grid.nodes)
-    wq = np.full(grid.n + 1, grid.h)
-    wq[[0, -1]] = grid.h / 2
-    return np.column_stack([ref, wq])
-
-
-def stage_parameters(par: np.ndarray) -> np.ndarray:
-    """Per-interval parameters (N, NPAR) from per-node G_ref and trapezoid weights (N+1, 4): each
-    node's cost is counted once, by the interval it starts, the last node by the last interval."""
-    n = len(par) - 1
-    out = np.zeros((n, NPAR))
-    out[:, 0:3] = par[:-1, :3]
-    out[:, 3:6] = par[1:, :3]
-    out[:, 6] = par[:-1, 3]
-    out[-1, 7] = par[-1, 3]
-    return out
+def stage_parameters(problem: Problem, grid: Grid) -> np.ndarray:
+    """Per interval (N, NPAR): the demand at its start, midpoint and end (g)."""
+    nodes = grid.nodes
+    ref, mid = problem.demand.sample(nodes), problem.demand.sample(nodes[:-1] + grid.h / 2)
+    return np.column_stack([ref[:-1], mid, ref[1:]])
 
 
 def rollout(x0: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
@@ -71,9 +57,8 @@ def dense(grid: Grid, x: np.ndarray, u: np.ndarray, t: np.ndarray) -> np.ndarray
     psi_d = xs[:, 0] + xs[:, 1] * tau + j * tau**2 / 2
     psi = psi_nodes[k] + xs[:, 0] * tau + xs[:, 1] * tau**2 / 2 + j * tau**3 / 6
     cols = [psi, psi_d, psi_dd]
-    for p, i in ((2, 1), (4, 2)):
-        acc = us[:, i]
-        cols += [xs[:, p] + xs[:, p + 1] * tau + acc * tau**2 / 2, xs[:, p + 1] + acc * tau, acc]
+    for (p, r, a), i in ((ROLL, 1), (PITCH, 2)):
+        jerk = us[:, i]
+        cols += [xs[:, p] + xs[:, r] * tau + xs[:, a] * tau**2 / 2 + jerk * tau**3 / 6,
+                 xs[:, r] + xs[:, a] * tau + jerk * tau**2 / 2, xs[:, a] + jerk * tau]
     return np.column_stack(cols)
-
-

@@ -21,7 +21,7 @@ from ..model.problem import Problem, WarmStart
 from ..planners.base import Hooks
 from .backends import Banded, Options, Solution, Task, backend
 from .declaration import cost_terms, data, tightened
-from .grid import Grid, control_grid, dense, parameters, rollout, stage_parameters
+from .grid import Grid, control_grid, dense, rollout, stage_parameters
 from .status import SolverStatus
 from .warmstart import guess_from_plan, initial_state, named_guess
 
@@ -38,7 +38,7 @@ def objective(problem: Problem, grid: Grid, x: np.ndarray, u: np.ndarray) -> flo
     """The declared objective at node states x and controls u (physical units), for comparing plans."""
     s = problem.settings
     k = data(problem.machine, grid.h, s.weights, s.regularisation)
-    return sum(cost_terms(x, u, stage_parameters(parameters(problem, grid)), k).values())
+    return sum(cost_terms(x, u, stage_parameters(problem, grid), k).values())
 
 
 def _settled_error(plan: Plan, settle_s: float = 2.0) -> float:
@@ -131,7 +131,7 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     solver = backend(m, grid, tuple(s.weights), s.regularisation, options)
     k = data(m, grid.h, s.weights, s.regularisation)
     deadline = total + s.time_limit_s if s.time_limit_s else math.inf
-    task = Task(grid, k, stage_parameters(parameters(problem, grid)), initial_state(problem), deadline,
+    task = Task(grid, k, stage_parameters(problem, grid), initial_state(problem), deadline,
                 hooks.on_iteration, hooks.on_log)
     t_out = problem.demand.grid(problem.rate_hz)
     run = _Run(problem, grid, task, t_out, problem.demand.sample(t_out), solver)

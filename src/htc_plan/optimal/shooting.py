@@ -8,28 +8,16 @@ F(x_k, u_k) so that they depend on x_k and u_k alone, as fatrop's structure need
 
 from __future__ import annotations
 
-from typing import Any
-
 import casadi as ca
 import numpy as np
 
 from ..model.machine import Machine
 from .assembly import WindowNLP, window_nlp
-from .declaration import NPAR, NU, NX, ROWS, data, scaled_rows, stage, unpack
+from .declaration import NPAR, NU, NX, ROWS, data, integrate, scaled_rows, stage, unpack
 
 STRIDE = NX + NU  # variables per stage
 NZ = 2 * NX + NU  # variables one stage sees
 NG = NX + ROWS  # constraints of one stage: the gap, then the limit rows
-
-
-def integrate(x: Any, u: Any, h: Any) -> list[Any]:
-    """The state after h seconds of constant control u from x, exactly (numpy or casadi):
-    arm speed and acceleration under jerk, roll and pitch angle and rate under acceleration."""
-    out = []
-    for i in range(NU):
-        p, r = x[2 * i], x[2 * i + 1]
-        out += [p + h * r + h * h / 2 * u[i], r + h * u[i]]
-    return out
 
 
 def stage_function(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> ca.Function:

@@ -1,17 +1,20 @@
 """The spline form of the declared problem: its shooting constraints solved in closed form.
 
-The joints are chains of integrators driven by piecewise-constant inputs, so each integrated
-quantity (arm speed ψ̇, roll φ, pitch θ) is a C¹ quadratic spline on the control grid: exactly
-the trajectories the multiple-shooting NLP admits. Written in uniform quadratic B-spline
-coefficients c_0 … c_{N+1} (per joint), interval k [t_k, t_{k+1}] sees only c_k, c_{k+1}, c_{k+2}:
+The joints are chains of integrators driven by piecewise-constant jerks, so the arm speed ψ̇ is
+a C¹ quadratic spline and roll φ and pitch θ are C² cubic splines on the control grid: exactly
+the trajectories the multiple-shooting NLP admits. Written in uniform B-spline coefficients, the
+arm's a_0 … a_N+1 and roll's (and pitch's) c_0 … c_N+2, interval k [t_k, t_k+1] sees a_k … a_k+2
+and c_k … c_k+3:
 
-    value at t_k = (c_k + c_{k+1}) / 2,   rate at t_k = (c_{k+1} − c_k) / h,
-    input on interval k = (c_k − 2·c_{k+1} + c_{k+2}) / h².
+    arm:   ψ̇(t_k) = (a_k + a_k+1)/2,   ψ̈(t_k) = (a_k+1 − a_k)/h,   jerk = (a_k − 2a_k+1 + a_k+2)/h²
+    roll:  φ(t_k) = (c_k + 4c_k+1 + c_k+2)/6,  φ̇(t_k) = (c_k+2 − c_k)/(2h),
+           φ̈(t_k) = (c_k − 2c_k+1 + c_k+2)/h²,  jerk = (c_k+3 − 3c_k+2 + 3c_k+1 − c_k)/h³
 
-The shooting equations hold identically, the initial state fixes c_0 and c_1, and every cost and
-constraint term of interval k depends on one window of 9 coefficients: the Newton matrix of the
-remaining 3N unknowns is banded (half-bandwidth 8) and symmetric. Cost and limit rows are the
-declared ones (`declaration.stage`), evaluated on the node states and input of each window.
+Knot j holds (a_j−1, c_j of roll, c_j of pitch) (knot 0's arm entry is a fixed placeholder), so
+interval k's terms depend on the window of knots k … k+3, 12 coefficients; the initial state fixes
+the first three knots, and the Newton matrix of the rest is banded (half-bandwidth 11) and
+symmetric. Cost and limit rows are the declared ones (`declaration.stage`), evaluated on the
+node states and jerks of each window.
 """
 
 from __future__ import annotations
@@ -23,30 +26,37 @@ import numpy as np
 
 from ..model.machine import Machine
 from .compiled import compiled
-from .declaration import NDATA, NPAR, NX, ROWS, data, limits, scaled_rows, stage, state_scale, unpack
+from .declaration import NDATA, NPAR, NX, PITCH, ROLL, ROWS, data, limits, scaled_rows, stage, state_scale, unpack
 from .ipm import Structure
 
 NB = 3  # coefficients per knot: arm speed, roll, pitch
-WINDOW = 3 * NB  # coefficients one interval sees
-STRUCTURE = Structure(block=NB, window=WINDOW, fixed=2 * NB)  # the initial state fixes c_0 and c_1
+KNOTS = 4  # knots one interval sees
+WINDOW = KNOTS * NB  # coefficients one interval sees
+STRUCTURE = Structure(block=NB, window=WINDOW, fixed=3 * NB)  # the initial state fixes knots 0, 1, 2
 
 
 def coefficient_scale(m: Machine) -> np.ndarray:
     """Physical coefficient = scale × variable, per joint (rad/s, rad, rad)."""
-    return state_scale(m)[[0, 2, 4]]
+    return state_scale(m)[[0, 2, 5]]
 
 
-def _window_states(zc: ca.SX, h: float) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """Node states at both ends and the input of one interval from its 9 physical coefficients."""
-    c0, c1, c2 = zc[0:3], zc[3:6], zc[6:9]
-    v0, r0 = (c0 + c1) / 2, (c1 - c0) / h
-    v1, r1 = (c1 + c2) / 2, (c2 - c1) / h
-    u = (c0 - 2 * c1 + c2) / h**2
+def _cubic(c0: ca.SX, c1: ca.SX, c2: ca.SX, h: ca.SX) -> list[ca.SX]:
+    """Value, rate and acceleration at a knot of a uniform cubic B-spline (coefficients around it)."""
+    return [(c0 + 4 * c1 + c2) / 6, (c2 - c0) / (2 * h), (c0 - 2 * c1 + c2) / h**2]
 
-    def state(v: ca.SX, r: ca.SX) -> ca.SX:
-        return ca.vertcat(v[0], r[0], v[1], r[1], v[2], r[2])
 
-    return state(v0, r0), state(v1, r1), u
+def _window_states(zc: ca.SX, h: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Node states at both ends and the jerks of one interval from its 12 physical coefficients."""
+    a = [zc[NB * i] for i in (1, 2, 3)]
+    r = [zc[NB * i + 1] for i in range(KNOTS)]
+    p = [zc[NB * i + 2] for i in range(KNOTS)]
+    x0 = ca.vertcat((a[0] + a[1]) / 2, (a[1] - a[0]) / h, *_cubic(*r[:3], h), *_cubic(*p[:3], h))
+    x1 = ca.vertcat((a[1] + a[2]) / 2, (a[2] - a[1]) / h, *_cubic(*r[1:], h), *_cubic(*p[1:], h))
+
+    def jerk(c: list) -> ca.SX:
+        return (c[3] - 3 * c[2] + 3 * c[1] - c[0]) / h**3
+
+    return x0, x1, ca.vertcat((a[0] - 2 * a[1] + a[2]) / h**2, jerk(r), jerk(p))
 
 
 class Buffered:
@@ -111,8 +121,8 @@ def stage_functions(m: Machine, n: int, h: float, weights: tuple[float, float, f
 def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX) -> tuple[ca.SX, ca.SX]:
     """The declared cost and scaled limit rows of one interval from its 9 scaled coefficients."""
     c = unpack(k)
-    cs = ca.vertcat(c.x_scale[0], c.x_scale[2], c.x_scale[4])
-    x0, x1, u = _window_states(z * ca.repmat(cs, 3, 1), c.h)
+    cs = ca.vertcat(c.x_scale[0], c.x_scale[2], c.x_scale[5])
+    x0, x1, u = _window_states(z * ca.repmat(cs, KNOTS, 1), c.h)
     s = stage(x0, u, x1, p, c)
     return s.cost, scaled_rows(s)
 
@@ -140,61 +150,91 @@ def stage_function(m: Machine, h: float, weights: tuple[float, float, float], re
     return ca.Function("spline_stage", [z, p], [cost, rows])
 
 
+def _cubic_triple(x: np.ndarray, h: float) -> np.ndarray:
+    """The three cubic B-spline coefficients around a knot with value, rate, acceleration x (…, 3)."""
+    v, r, a = x[..., 0], x[..., 1], x[..., 2]
+    c1 = v - a * h * h / 6
+    return np.stack([c1 - r * h + a * h * h / 2, c1, c1 + r * h + a * h * h / 2], axis=-1)
+
+
 def coefficients_from_states(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
-    """Scaled coefficients (N+2, 3) of splines through node states x (N+1, 6): c_0, c_1 exactly from
-    x_0; each later c_{k+1} the mean of what nodes k and k+1 imply (value ± rate·h/2)."""
-    v, r = x[:, [0, 2, 4]], x[:, [1, 3, 5]]
-    ahead, behind = v + r * h / 2, v - r * h / 2  # c_{k+1} from node k, c_k from node k
-    c = np.empty((len(x) + 1, NB))
-    c[0] = behind[0]
-    c[1] = ahead[0]
-    c[2:-1] = (ahead[1:-1] + behind[2:]) / 2
-    c[-1] = ahead[-1]
+    """Scaled coefficients (N+3, 3) of splines through node states x (N+1, 8): exact for the
+    trajectories of piecewise-constant jerks. The arm's a_0, a_1 exactly from x_0, each later
+    a_k+1 the mean of what nodes k and k+1 imply (speed ± acceleration·h/2); roll's and pitch's
+    c_0 … c_2 from x_0 and each later c_k+2 from node k."""
+    n = len(x) - 1
+    c = np.empty((n + 3, NB))
+    v, r = x[:, 0], x[:, 1]
+    ahead, behind = v + r * h / 2, v - r * h / 2
+    arm = np.concatenate([[behind[0], ahead[0]], (ahead[1:-1] + behind[2:]) / 2, [ahead[-1]]])
+    c[1:, 0], c[0, 0] = arm, arm[0]
+    for col, chain in ((1, ROLL), (2, PITCH)):
+        t = _cubic_triple(x[:, list(chain)], h)
+        c[:3, col] = t[0]
+        c[3:, col] = t[1:, 2]
     return c / coefficient_scale(m)
 
 
 def states_and_inputs(m: Machine, c: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Node states (N+1, 6) and inputs (N, 3) in SI units from scaled coefficients (N+2, 3)."""
+    """Node states (N+1, 8) and jerks (N, 3) in SI units from scaled coefficients (N+3, 3)."""
     cc = c * coefficient_scale(m)
-    v, r = (cc[:-1] + cc[1:]) / 2, (cc[1:] - cc[:-1]) / h
-    x = np.empty((len(v), NX))
-    x[:, [0, 2, 4]], x[:, [1, 3, 5]] = v, r
-    u = (cc[:-2] - 2 * cc[1:-1] + cc[2:]) / h**2
+    arm = cc[1:, 0]
+    x = np.empty((len(cc) - 2, NX))
+    u = np.empty((len(cc) - 3, 3))
+    x[:, 0], x[:, 1] = (arm[:-1] + arm[1:]) / 2, (arm[1:] - arm[:-1]) / h
+    u[:, 0] = (arm[:-2] - 2 * arm[1:-1] + arm[2:]) / h**2
+    for col, (p, r, a) in ((1, ROLL), (2, PITCH)):
+        k = cc[:, col]
+        x[:, p] = (k[:-2] + 4 * k[1:-1] + k[2:]) / 6
+        x[:, r] = (k[2:] - k[:-2]) / (2 * h)
+        x[:, a] = (k[:-2] - 2 * k[1:-1] + k[2:]) / h**2
+        u[:, col] = (k[3:] - 3 * k[2:-1] + 3 * k[1:-2] - k[:-3]) / h**3
     return x, u
 
 
 TRACK_TIME_S = 0.2  # time constant of the warm start's tracking of its guess, at least
-TRACK_STEPS = 2.0  # control intervals per time constant: the discrete tracker is stable below 1
+TRACK_STEPS = 3.0  # control intervals per time constant: a discrete tracker needs h well below it
 TRACK_SHARE = 0.95  # share of each joint limit the tracking may use
 
 
 def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
-    """Scaled coefficients (N+2, 3) of splines that follow node states x (N+1, 6) from x[0], with
-    values clipped into the joint ranges and inputs and rates inside the joint limits: a critically
-    damped tracker per joint (time constant TRACK_TIME_S, or TRACK_STEPS intervals on a coarser
-    grid: with the input held over an interval it is stable only for h below the time constant),
-    its input clipped to TRACK_SHARE of the limits. A warm start whose linear limit rows hold
-    strictly, which an interior-point method needs: a guess that breaks them (the analytic plan's
-    corner accelerations) leaves slacks at their bounds with the rows still broken."""
+    """Scaled coefficients (N+3, 3) of splines that follow node states x (N+1, 8) from x[0], with
+    values clipped into the joint ranges and jerks and accelerations inside the joint limits:
+    a critically damped tracker per joint (its poles at −1/T, T = TRACK_TIME_S or TRACK_STEPS
+    intervals on a coarser grid), its jerk clipped to TRACK_SHARE of the limits. A warm start
+    whose linear limit rows hold strictly, which an interior-point method needs: a guess that
+    breaks them (the analytic plan's corner accelerations) leaves slacks at their bounds with the
+    rows still broken."""
     tc = max(TRACK_TIME_S, TRACK_STEPS * h)
-    kp, kd = 1.0 / tc**2, 2.0 / tc
-    lim = limits(m)
-    umax = TRACK_SHARE * np.array([lim[j][1] for j in ("arm.jerk", "roll.acceleration", "pitch.acceleration")])
-    rmax = TRACK_SHARE * np.array([lim["arm.acceleration"][1], np.inf, np.inf])
-    ranges = TRACK_SHARE * np.array([lim[j] for j in ("arm.speed", "roll.angle", "pitch.angle")])
+    lim = {name: TRACK_SHARE * hi for name, (_, hi) in limits(m).items()}
     n = len(x) - 1
-    c = np.empty((n + 2, NB))
-    for j, (pcol, rcol) in enumerate(((0, 1), (2, 3), (4, 5))):
-        low, high = ranges[j]
-        ref_p, ref_r = np.clip(x[:, pcol], low, high).tolist(), x[:, rcol].tolist()
-        p, r = ref_p[0], ref_r[0]
-        um, rm = float(umax[j]), float(rmax[j])
-        col = [p - r * h / 2, p + r * h / 2]
+    c = np.empty((n + 3, NB))
+    # the arm: speed and acceleration under jerk (second order)
+    vmax, amax, jmax = lim["arm.speed"], lim["arm.acceleration"], lim["arm.jerk"]
+    ref_v, ref_a = np.clip(x[:, 0], -vmax, vmax).tolist(), x[:, 1].tolist()
+    v, a = ref_v[0], min(max(ref_a[0], -amax), amax)
+    col = [v - a * h / 2, v + a * h / 2]
+    kp, kd = 1.0 / tc**2, 2.0 / tc
+    for k in range(n):
+        j = (ref_a[k + 1] - ref_a[k]) / h + kp * (ref_v[k] - v) + kd * (ref_a[k] - a)
+        j = min(jmax, (amax - a) / h, max(-jmax, (-amax - a) / h, j))
+        col.append(2 * col[-1] - col[-2] + h * h * j)
+        v, a = v + h * a + h * h * j / 2, a + h * j
+    c[1:, 0], c[0, 0] = col, col[0]
+    # roll and pitch: angle, rate and acceleration under jerk (third order)
+    k1, k2, k3 = 3.0 / tc, 3.0 / tc**2, 1.0 / tc**3
+    for cj, (chain, name) in enumerate(((ROLL, "roll"), (PITCH, "pitch")), start=1):
+        low, high = (TRACK_SHARE * b for b in limits(m)[f"{name}.angle"])
+        amax, jmax = lim[f"{name}.acceleration"], lim[f"{name}.jerk"]
+        pc, rc, ac = chain
+        ref_p, ref_r, ref_a = np.clip(x[:, pc], low, high).tolist(), x[:, rc].tolist(), x[:, ac].tolist()
+        p, r, a = ref_p[0], ref_r[0], min(max(ref_a[0], -amax), amax)
+        col = _cubic_triple(np.array([p, r, a]), h).tolist()
         for k in range(n):
-            acc = (ref_r[k + 1] - ref_r[k]) / h
-            u = acc + kp * (ref_p[k] - p) + kd * (ref_r[k] - r)
-            u = min(um, (rm - r) / h, max(-um, (-rm - r) / h, u))
-            col.append(2 * col[-1] - col[-2] + h * h * u)
-            p, r = p + h * r + h * h * u / 2, r + h * u
-        c[:, j] = col
+            j = ((ref_a[k + 1] - ref_a[k]) / h + k1 * (ref_a[k] - a) + k2 * (ref_r[k] - r)
+                 + k3 * (ref_p[k] - p))
+            j = min(jmax, (amax - a) / h, max(-jmax, (-amax - a) / h, j))
+            col.append(h**3 * j + 3 * col[-1] - 3 * col[-2] + col[-3])
+            p, r, a = p + h * r + h * h * a / 2 + h**3 * j / 6, r + h * a + h * h * j / 2, a + h * j
+        c[:, cj] = col
     return c / coefficient_scale(m)

@@ -10,46 +10,48 @@ from ..model.plan import Plan
 from ..model.problem import Problem, WarmStart
 from ..planners.analytic import pitch_angle, plan_analytic, roll_angle
 from ..planners.limited import plan_limited
-from .declaration import NX, limits
+from .declaration import NX, PITCH, ROLL, limits
 from .grid import Grid
 
 
 def initial_state(problem: Problem) -> np.ndarray:
     """The steady state of the first demand sample: ψ̈ = 0, roll and pitch at rest."""
-    x = quasi_static(problem.machine, problem.demand.g[:1])
-    x[:, [1, 3, 5]] = 0.0
-    return x[0]
+    return quasi_static(problem.machine, problem.demand.g[:1])[0]
 
 
 def quasi_static(m: Machine, g_ref: np.ndarray) -> np.ndarray:
-    """Each sample's steady-state arm speed and angles (ψ̈ = 0), rates zero: (n, 6)."""
+    """Each sample's steady-state arm speed and angles (ψ̈ = 0), rates and accelerations zero: (n, 8)."""
     d, gr = m.arm_length_m, m.gravity_m_per_s2
     v = np.minimum(steady_arm_speed(np.linalg.norm(g_ref, axis=1), d, gr), m.arm.max_speed or np.inf)
     gx0, gy0, gz0 = arm_frame_g(v, np.zeros_like(v), d, gr)
     phi = roll_angle(g_ref[:, 1], gx0)
     s = gx0 * np.sin(phi) + gz0 * np.cos(phi)
     theta = pitch_angle(g_ref[:, 0], g_ref[:, 2], s, gy0)
-    return np.column_stack([v, np.zeros_like(v), phi, np.zeros_like(v), theta, np.zeros_like(v)])
+    z = np.zeros_like(v)
+    return np.column_stack([v, z, phi, z, z, theta, z, z])
 
 
 def guess_from_states(m: Machine, grid: Grid, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Node states (n+1, 6) and controls (n, 3) from node values of ψ̇, ψ̈, φ, θ: rates and
-    controls by differences on the control grid, clipped to the machine's limits."""
+    """Node states (n+1, 8) and jerks (n, 3) from node values of ψ̇, ψ̈, φ, θ: rates and
+    accelerations of roll and pitch and the jerks by differences on the control grid, clipped to
+    the machine's limits."""
     x = states.copy()
     h = grid.h
-    for p in (2, 4):
-        x[:, p + 1] = np.gradient(x[:, p], h) if len(x) > 2 else 0.0
     lim = limits(m)
-    x[:, 1] = np.clip(x[:, 1], *lim["arm.acceleration"])
-    u = np.diff(x[:, [1, 3, 5]], axis=0) / h
-    ulim = np.array([lim[n][1] for n in ("arm.jerk", "roll.acceleration", "pitch.acceleration")])
+    for p, r, a in (ROLL, PITCH):
+        x[:, r] = np.gradient(x[:, p], h) if len(x) > 2 else 0.0
+        x[:, a] = np.gradient(x[:, r], h) if len(x) > 2 else 0.0
+    for col, name in ((1, "arm"), (ROLL[2], "roll"), (PITCH[2], "pitch")):
+        x[:, col] = np.clip(x[:, col], *lim[f"{name}.acceleration"])
+    u = np.diff(x[:, [1, ROLL[2], PITCH[2]]], axis=0) / h
+    ulim = np.array([lim[n][1] for n in ("arm.jerk", "roll.jerk", "pitch.jerk")])
     return x, np.clip(u, -ulim, ulim)
 
 
 def guess_from_plan(m: Machine, grid: Grid, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
     """A warm start from any plan (analytic, limited, ...) sampled at the control nodes."""
     states = np.zeros((grid.n + 1, NX))
-    for i, c in ((0, "psi_d"), (1, "psi_dd"), (2, "phi"), (4, "theta")):
+    for i, c in ((0, "psi_d"), (1, "psi_dd"), (ROLL[0], "phi"), (PITCH[0], "theta")):
         states[:, i] = np.interp(grid.nodes, plan.t, plan.column(c))
     return guess_from_states(m, grid, states)
 

@@ -6,13 +6,13 @@ the joint simply follows the target; ruckig computes the steps where it does not
 profile) until the joint is back on the target.
 
 Limits handed to ruckig, per output step:
-- roll and pitch: their angular-acceleration limits and angle ranges; no rate or jerk limit
-  (the machine file has none), so their motion is acceleration-limited (second order).
+- roll and pitch: their angular-acceleration and jerk limits and angle ranges (no rate limit;
+  an unlimited jerk makes the motion acceleration-limited, second order).
 - arm (velocity interface): its top speed; its acceleration limit, lowered where the radial
   load would change too fast: d(Gx0)/dt = 2·d·ψ̇·ψ̈/g <= L, so |ψ̈| <= L·g/(2·d·|ψ̇|), with L the
   onset limit of the axis that carries most of the demanded load at that moment; and a jerk
   limit from the tangential load: d(Gy0)/dt = −d·jerk/g, which the pitch compensation turns
-  into Gx and Gz, so |jerk| <= min(Lx, Lz)·g/d.
+  into Gx and Gz, so |jerk| <= min(Lx, Lz)·g/d, and no more than the arm's own jerk limit.
 These bound the arm's own contribution to each onset rate. Onset-rate violations can remain
 where roll or pitch turn fast (their rates rotate G in the cabin frame: Gy' contains −s·φ̇,
 Gx' contains θ̇·Gz), as at the corners of a profile that the analytic plan takes with a jump of
@@ -69,7 +69,9 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
     joints = np.repeat(state[None], n, axis=0)  # a locked joint stays where it starts
     fallbacks = 0
     raw_acc = np.column_stack([target.column(c[2]) for c in cols])
-    radial_c, jerk = arm_limits(m, g_ref)
+    radial_c, arm_jerk = arm_limits(m, g_ref)
+    jerk_lim = [min(arm_jerk, m.arm.max_jerk or math.inf), m.roll.max_jerk or math.inf,
+                m.pitch.max_jerk or math.inf]
     radial = radial_c.tolist()
     for j in free:
         lo, hi = _range(m, j)
@@ -77,15 +79,13 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
         inp, out = InputParameter(1), OutputParameter(1)
         inp.control_interface = ControlInterface.Velocity if j == 0 else ControlInterface.Position
         inp.min_position, inp.max_position, inp.max_velocity = [lo], [hi], [vel_lim[j]]
-        inp.max_jerk = [jerk if j == 0 else math.inf]
+        inp.max_jerk = [jerk_lim[j]]
         # Steps i -> i+1 where the target itself keeps the limits, once the joint is on target:
         # there the plan is the target and no trajectory needs computing.
         amax_on = np.full(n, acc_lim[j])
         if j == 0:
             amax_on = np.minimum(amax_on, radial_c / np.maximum(np.abs(goal[:, 0, 1]), 1e-12))
-        easy = np.abs(raw_acc[1:, j]) <= amax_on[:-1]
-        if j == 0:
-            easy &= np.abs(np.diff(goal[:, 0, 2])) <= jerk * dt
+        easy = (np.abs(raw_acc[1:, j]) <= amax_on[:-1]) & (np.abs(np.diff(goal[:, j, 2])) <= jerk_lim[j] * dt)
         hard = np.flatnonzero(~easy)
         rows = np.empty((n, 3))
         rows[0] = state[j]
