@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from htc_plan.cli import main
 from htc_plan.model.plan import CSV_COLUMNS, read_plan_csv
@@ -152,3 +153,20 @@ def test_progress_line_on_a_terminal(tmp_path):
         outputs.append(b"".join(chunks).decode(errors="replace"))
     assert "iteration" in outputs[0] and "optimal" in outputs[0]
     assert "iteration" not in outputs[1]
+
+
+@pytest.mark.parametrize("verb", ["plan", "compare"])
+def test_a_closed_pipe_loses_no_plan(tmp_path, verb):
+    """Piped into a command that exits at once, the command writes its outputs, prints no traceback
+    and exits with its usual code."""
+    import shlex
+
+    problem = PROBLEMS / "gor-9g.toml"
+    cmd = (f"{shlex.quote(sys.executable)} -m htc_plan.cli {verb} {shlex.quote(str(problem))} "
+           f"--out {shlex.quote(str(tmp_path))} 2>{shlex.quote(str(tmp_path / 'err.txt'))} | true; "
+           "exit ${PIPESTATUS[0]}")
+    done = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True)
+    assert done.returncode == 0
+    assert "Traceback" not in (tmp_path / "err.txt").read_text()
+    folder = tmp_path / "optimal" if verb == "compare" else tmp_path
+    assert (folder / "plan.csv").stat().st_size > 0 and (folder / "summary.json").exists()

@@ -10,6 +10,7 @@ import argparse
 import io
 import json
 import math
+import os
 import signal
 import sys
 import tempfile
@@ -38,6 +39,17 @@ from .output.report import (
     tracking_table,
 )
 from .planners.base import Hooks
+
+
+def _print(text: str = "") -> None:
+    """Print a line to stdout; once stdout is closed (a pipe to `head`), print nothing more and
+    finish as usual (outputs are written before anything is printed)."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # later prints and the interpreter's own flush go nowhere
+        os.close(devnull)
 
 
 def _methods() -> list[str]:
@@ -111,8 +123,8 @@ def main(argv: list[str] | None = None) -> int:
 def cmd_check(args: argparse.Namespace) -> int:
     problem = api.load_problem(args.file)
     findings = diagnose(problem)
-    print(demand_text(problem))
-    print(findings_text(findings))
+    _print(demand_text(problem))
+    _print(findings_text(findings))
     return EXIT_LIMIT if findings else EXIT_OK
 
 
@@ -169,7 +181,7 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
     if progress is not None:
         progress.stage(f"{problem.name}: {method}")
     hooks = Hooks(on_iteration=progress.iteration if progress is not None and progress.enabled else None,
-                  on_log=(lambda line: print(line, flush=True)) if verbose else None, verbose=verbose)
+                  on_log=_print if verbose else None, verbose=verbose)
     plan = api.plan(problem, method, hooks)
     result = outcome(plan, problem.machine, findings)
     return Run(result, summary(problem, result, time.perf_counter() - start))
@@ -187,12 +199,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.plot:
             progress.stage("figures")
             pngs = figure_pngs(out, problem)
-    if not args.quiet:
-        _print_plan(problem, out.plan, out.verification, findings)
-    if args.out is not None:
+    if args.out is not None:  # the outputs first: a reader that closes stdout early loses nothing
         suffix = _write_outputs(args.out, out.plan, out.info, replace_good=(out.code == EXIT_OK or args.force))
         if args.plot:
             _write_pngs(args.out, pngs, suffix)
+    if not args.quiet:
+        _print_plan(problem, out.plan, out.verification, findings)
     return out.code
 
 
@@ -239,10 +251,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     write_atomic(report, page(main.info, pngs, rows))
     if not args.quiet:
         if rows:
-            print(compare_table(rows))
+            _print(compare_table(rows))
         else:
             _print_plan(problem, main.plan, main.verification, findings)
-        print(f"report: {report}")
+        _print(f"report: {report}")
     return main.code
 
 
@@ -255,12 +267,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
     with Progress(args.quiet or args.verbose) as progress:
         outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in _methods()}
     rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
-    if not args.quiet:
-        samples = len(problem.demand.grid(problem.rate_hz))
-        print(f"{problem.name}: {samples} samples at {problem.rate_hz:g} Hz")
-        if findings:
-            print(findings_text(findings))
-        print(compare_table(rows))
     if args.out is not None:
         for m, o in outcomes.items():
             (args.out / m).mkdir(exist_ok=True)
@@ -268,32 +274,38 @@ def cmd_compare(args: argparse.Namespace) -> int:
         table = {"problem": problem.source, "rows": rows, "findings": [f.as_dict() for f in findings]}
         text = json.dumps(jsonable(table), indent=2, allow_nan=False)
         write_atomic(args.out / "compare.json", text + "\n")
+    if not args.quiet:
+        samples = len(problem.demand.grid(problem.rate_hz))
+        _print(f"{problem.name}: {samples} samples at {problem.rate_hz:g} Hz")
+        if findings:
+            _print(findings_text(findings))
+        _print(compare_table(rows))
     return outcomes["optimal"].code
 
 
 def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN001
-    print(f"{problem.name}: method {plan.method}, {len(plan.t)} samples at {problem.rate_hz:g} Hz")
+    _print(f"{problem.name}: method {plan.method}, {len(plan.t)} samples at {problem.rate_hz:g} Hz")
     if plan.solver is not None:
         s = plan.solver
-        print(f"solver: {s.status} ({s.message}); {s.iterations} iterations, "
+        _print(f"solver: {s.status} ({s.message}); {s.iterations} iterations, "
               f"setup {s.setup_s:.3f} s, solve {s.solve_s:.3f} s")
         for h in s.extra.get("handovers", []):
-            print(f"the banded solver stopped ({h['reason']}); IPOPT finished the plan in "
+            _print(f"the banded solver stopped ({h['reason']}); IPOPT finished the plan in "
                   f"{h['ipopt_iterations']} iterations ({h['ipopt_status']})")
     if findings:
-        print(findings_text(findings))
-    print(limit_table(v))
-    print(tracking_table(v))
+        _print(findings_text(findings))
+    _print(limit_table(v))
+    _print(tracking_table(v))
     devs = deviations(plan, v)
     for d in sorted(devs, key=lambda d: -max(d.max_error.values()))[:5]:
         errs = ", ".join(f"{k} {e:.3f}" for k, e in d.max_error.items())
-        print(f"departs {d.start_s:.2f}-{d.end_s:.2f} s (max error g: {errs}); limits there: "
+        _print(f"departs {d.start_s:.2f}-{d.end_s:.2f} s (max error g: {errs}); limits there: "
               f"{', '.join(d.limits) or 'none'}")
     if len(devs) > 5:
-        print(f"(+{len(devs) - 5} more departures above 0.05 g; all in summary.json)")
+        _print(f"(+{len(devs) - 5} more departures above 0.05 g; all in summary.json)")
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"
-    print(f"violated: {bad}\nbinding: {binding}")
+    _print(f"violated: {bad}\nbinding: {binding}")
 
 
 def _check_writable(out: Path) -> None:
@@ -309,7 +321,7 @@ def _check_writable(out: Path) -> None:
 def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool) -> str:
     suffix = write_outputs(out, plan, info, replace_good)
     if suffix:
-        print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
+        _print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
               f"plan{suffix}.csv and summary{suffix}.json (--force replaces it)", file=sys.stderr)
     return suffix
 
