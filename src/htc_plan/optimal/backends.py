@@ -48,8 +48,8 @@ class Task:
 class Solution:
     """A solve's point in physical units and how it ended."""
 
-    x: np.ndarray  # node states (N+1, 6)
-    u: np.ndarray  # controls (N, 3)
+    x: np.ndarray  # node states (N+1, 8)
+    u: np.ndarray  # jerks (N, 3)
     objective: float
     status: SolverStatus
     iterations: int
