@@ -106,3 +106,75 @@ def test_same_function_on_casadi_symbols():
     f = ca.Function("f", [x], [ca.vertcat(*cabin_g(x[0], x[1], x[2], x[3], D, G))])
     v = [1.3, -0.4, 0.7, -1.1]
     assert np.allclose(np.array(f(v)).ravel(), cabin_g(*v, D, G), atol=1e-14)
+
+
+def _motion(t, q0, q1, q2):
+    """ψ, φ, θ on a quadratic motion q0 + q1·t + q2·t²/2 and their rates and accelerations."""
+    q0, q1, q2 = (np.asarray(a, float) for a in (q0, q1, q2))
+    return q0 + q1 * t + q2 * t * t / 2, q1 + q2 * t, q2
+
+
+def _skew_inverse(m):
+    return np.array([m[2, 1], m[0, 2], m[1, 0]])
+
+
+motion = st.tuples(st.floats(-3, 3), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))
+
+
+@settings(max_examples=60)
+@given(motion, motion, motion)
+def test_cabin_rate_against_the_rotation_matrices(q0, q1, q2):
+    """skew(ω) = Rᵀ·dR/dt, R the cabin → Earth rotation (model.md), differentiated numerically;
+    α = dω/dt likewise."""
+    from htc_plan.model.kinematics import cabin_angular_acceleration, cabin_rate
+
+    h = 1e-5
+    (psi, phi, theta), (psi_d, phi_d, theta_d), (psi_dd, phi_dd, theta_dd) = _motion(0.0, q0, q1, q2)
+    r = cabin_to_earth(psi, phi, theta)
+    dr = (cabin_to_earth(*_motion(h, q0, q1, q2)[0]) - cabin_to_earth(*_motion(-h, q0, q1, q2)[0])) / (2 * h)
+    omega = np.array(cabin_rate(psi_d, phi, phi_d, theta, theta_d))
+    assert np.allclose(_skew_inverse(r.T @ dr), omega, atol=1e-7)
+    assert np.allclose(r.T @ dr + (r.T @ dr).T, 0.0, atol=1e-7)
+
+    def w(s):
+        (a, b, c), (ad, bd, cd), _ = _motion(s, q0, q1, q2)
+        return np.array(cabin_rate(ad, b, bd, c, cd))
+
+    alpha = np.array(cabin_angular_acceleration(psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd))
+    assert np.allclose((w(h) - w(-h)) / (2 * h), alpha, atol=1e-6)
+
+
+@given(angle, speed, angle, angle)
+def test_a_pure_arm_spin(psi, psi_d, phi, theta):
+    """Constant arm speed, gimbals still: ω is ψ̇ along the arm's axis (Earth's vertical) in cabin
+    coordinates, and there is no cross-coupled term."""
+    from htc_plan.model.kinematics import cabin_rate, cross_coupled
+
+    omega = np.array(cabin_rate(psi_d, phi, 0.0, theta, 0.0))
+    assert np.allclose(omega, cabin_to_earth(psi, phi, theta).T @ np.array([0.0, 0.0, psi_d]), atol=1e-12)
+    assert np.allclose(cross_coupled(psi_d, phi, 0.0, theta, 0.0), 0.0)
+
+
+@settings(max_examples=60)
+@given(motion, motion, motion, st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1.5, 1.5)))
+def test_g_at_a_body_point_against_the_3d_route(q0, q1, q2, r):
+    """G at a point r fixed in the cabin equals the specific force of that point, from its position
+    in the Earth frame (gimbal centre on the arm plus R·r) differentiated numerically twice, plus
+    gravity, rotated into the cabin: to 1e-6 g. At r = 0 it is eq 5.3."""
+    from htc_plan.model.kinematics import body_g
+
+    (psi, phi, theta), (psi_d, phi_d, theta_d), (psi_dd, phi_dd, theta_dd) = _motion(0.0, q0, q1, q2)
+    r = np.array(r)
+
+    def position(s):
+        (a, b, c), _, _ = _motion(s, q0, q1, q2)
+        return -D * cabin_to_earth(a, 0.0, 0.0)[:, 1] + cabin_to_earth(a, b, c) @ r
+
+    h = 1e-3
+    acc = (-position(2 * h) + 16 * position(h) - 30 * position(0.0) + 16 * position(-h) - position(-2 * h)) / (
+        12 * h * h)
+    expect = cabin_to_earth(psi, phi, theta).T @ (acc + np.array([0.0, 0.0, G])) / G
+    got = np.array(body_g(psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd, tuple(r), D, G))
+    assert np.allclose(got, expect, atol=1e-6)
+    centre = body_g(psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd, (0.0, 0.0, 0.0), D, G)
+    assert np.allclose(centre, cabin_g(psi_d, psi_dd, phi, theta, D, G), atol=1e-15)

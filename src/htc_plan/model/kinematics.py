@@ -83,3 +83,56 @@ def steady_arm_speed(g_mag: Any, d: float, g: float) -> np.ndarray:
 def steady_roll(psi_d: Any, d: float, g: float) -> Any:
     """Roll angle (rad) of a free swing-out, Gy = 0 at constant arm speed: atan(d·ψ̇²/g)."""
     return np.arctan(d * np.asarray(psi_d) ** 2 / g)
+
+
+def cabin_rate(psi_d: Any, phi: Any, phi_d: Any, theta: Any, theta_d: Any) -> tuple[Any, Any, Any]:
+    """The cabin's absolute angular velocity ω in cabin (head) axes (rad/s), composed from the
+    joints (cabin → Earth rotation A(ψ)·L_xr(φ)·L_yp(θ); model.md):
+    ω_x = ψ̇ sinθ cosφ − φ̇ cosθ,  ω_y = −ψ̇ sinφ − θ̇,  ω_z = ψ̇ cosθ cosφ + φ̇ sinθ."""
+    m = _lib(psi_d, phi, phi_d, theta, theta_d)
+    sp, cp, st, ct = m.sin(phi), m.cos(phi), m.sin(theta), m.cos(theta)
+    return psi_d * st * cp - phi_d * ct, -psi_d * sp - theta_d, psi_d * ct * cp + phi_d * st
+
+
+def cross_coupled(psi_d: Any, phi: Any, phi_d: Any, theta: Any, theta_d: Any) -> tuple[Any, Any, Any]:
+    """The cross-coupled (Coriolis) part of the cabin's angular acceleration in cabin axes (rad/s²):
+    the terms of dω/dt that are products of the arm's rate with the roll and pitch rates, the
+    stimulus of turning the gimbals inside the spinning arm."""
+    m = _lib(psi_d, phi, phi_d, theta, theta_d)
+    sp, cp, st, ct = m.sin(phi), m.cos(phi), m.sin(theta), m.cos(theta)
+    return (psi_d * (theta_d * ct * cp - phi_d * st * sp), -psi_d * phi_d * cp,
+            -psi_d * (theta_d * st * cp + phi_d * ct * sp))
+
+
+def cabin_angular_acceleration(psi_d: Any, psi_dd: Any, phi: Any, phi_d: Any, phi_dd: Any, theta: Any,
+                               theta_d: Any, theta_dd: Any) -> tuple[Any, Any, Any]:
+    """α = dω/dt in cabin axes (rad/s²): the joints' accelerations, the cross-coupled terms
+    (cross_coupled) and the roll-pitch products φ̇θ̇."""
+    m = _lib(psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd)
+    sp, cp, st, ct = m.sin(phi), m.cos(phi), m.sin(theta), m.cos(theta)
+    cx, cy, cz = cross_coupled(psi_d, phi, phi_d, theta, theta_d)
+    return (psi_dd * st * cp - phi_dd * ct + phi_d * theta_d * st + cx,
+            -psi_dd * sp - theta_dd + cy,
+            psi_dd * ct * cp + phi_dd * st + phi_d * theta_d * ct + cz)
+
+
+def point_g(g_centre: tuple[Any, Any, Any], omega: tuple[Any, Any, Any], alpha: tuple[Any, Any, Any],
+            r: tuple[Any, Any, Any], g: float) -> tuple[Any, Any, Any]:
+    """G at a point fixed in the cabin, r metres from the gimbal centre in cabin axes (g): the
+    centre's specific force plus the rigid-body terms of the offset, G_r = G_C + (α×r + ω×(ω×r))/g."""
+    wx, wy, wz = omega
+    ax, ay, az = alpha
+    rx, ry, rz = r
+    vx, vy, vz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # ω × r
+    return (g_centre[0] + (ay * rz - az * ry + wy * vz - wz * vy) / g,
+            g_centre[1] + (az * rx - ax * rz + wz * vx - wx * vz) / g,
+            g_centre[2] + (ax * ry - ay * rx + wx * vy - wy * vx) / g)
+
+
+def body_g(psi_d: Any, psi_dd: Any, phi: Any, phi_d: Any, phi_dd: Any, theta: Any, theta_d: Any,
+           theta_dd: Any, r: tuple[Any, Any, Any], d: float, g: float) -> tuple[Any, Any, Any]:
+    """G (g) at the cabin point r (m, cabin axes) from the joint states; eq 5.3 where r = 0."""
+    centre = cabin_g(psi_d, psi_dd, phi, theta, d, g)
+    omega = cabin_rate(psi_d, phi, phi_d, theta, theta_d)
+    alpha = cabin_angular_acceleration(psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd)
+    return point_g(centre, omega, alpha, r, g)
