@@ -46,12 +46,12 @@ def test_both_forms_evaluate_the_one_declaration():
     grid = control_grid(p)
     assert grid.n == n
     par = stage_parameters(p, grid)
-    fns = spline.stage_functions(M, n, H, (1.0, 2.0, 0.5), 1e-6)
+    fns = spline.stage_functions(M, n, H, declaration.Terms((1.0, 2.0, 0.5), 1e-6))
     c = spline.coefficients_from_states(M, x, H).ravel()
     idx = spline.NB * np.arange(n)[:, None] + np.arange(spline.WINDOW)[None, :]
     cost, rows = fns.trial(c[idx], par)
     assert cost.sum() == pytest.approx(objective(p, grid, x, u), rel=1e-10)
-    stage = shooting.stage_function(M, H, (1.0, 2.0, 0.5), 1e-6)
+    stage = shooting.stage_function(M, H, declaration.Terms((1.0, 2.0, 0.5), 1e-6))
     xs, us = declaration.state_scale(M), declaration.control_scale(M)
     for k in (0, 7, n - 1):
         z = np.concatenate([x[k] / xs, u[k] / us, x[k + 1] / xs])
@@ -77,7 +77,7 @@ def test_every_row_is_a_named_limit_of_verify():
 
 
 def test_tightening_scales_one_limit_by_name():
-    k = declaration.data(M, H, (1.0, 1.0, 1.0), 1e-6)
+    k = declaration.data(M, H, declaration.Terms((1.0, 1.0, 1.0), 1e-6))
     lo, hi = declaration.bounds(k, margin=1.0)
     factors = declaration.tightened({}, {"pitch.acceleration": 0.5})
     lo2, hi2 = declaration.bounds(k, factors, margin=1.0)
@@ -130,8 +130,8 @@ def test_solver_result_fields():
     grid = control_grid(p)
     x0 = initial_state(p)
     x = np.tile(x0, (grid.n + 1, 1))
-    fns = spline.stage_functions(M, grid.n, grid.h, (1.0, 1.0, 1.0), 1e-6)
-    lo, hi = declaration.bounds(declaration.data(M, grid.h, (1.0, 1.0, 1.0), 1e-6), margin=1.0)
+    fns = spline.stage_functions(M, grid.n, grid.h, declaration.Terms((1.0, 1.0, 1.0), 1e-6))
+    lo, hi = declaration.bounds(declaration.data(M, grid.h, declaration.Terms((1.0, 1.0, 1.0), 1e-6)), margin=1.0)
     c0 = spline.coefficients_from_states(M, x, grid.h).ravel()
     par = stage_parameters(p, grid)
     res = ipm.solve(fns, par, c0, np.tile(lo, (grid.n, 1)), np.tile(hi, (grid.n, 1)), spline.STRUCTURE, tol=1e-10)

@@ -38,7 +38,7 @@ def test_analytic_plan_breaks_limits_and_says_so(tmp_path, capsys):
     assert {"rms", "max", "max_time_s"} <= set(info["tracking"]["gz"])
     assert info["run_time_s"] > 0
     header = (tmp_path / "plan.csv").read_text().split("\n", 1)[0]
-    assert header == ",".join(CSV_COLUMNS)
+    assert header.startswith(",".join(CSV_COLUMNS) + ",")  # the public columns first, then extra ones
     plan = read_plan_csv(tmp_path / "plan.csv")
     assert len(plan.t) == info["demand"]["samples"] == 12023
     assert np.allclose(np.diff(plan.t), 0.005)

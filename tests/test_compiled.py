@@ -29,7 +29,7 @@ def test_compiled_once_then_loaded_and_equal(tmp_path, monkeypatch):
     args = [rng.normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
     for a, b in zip(fn(*args), fast(*args), strict=True):
         assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
-    spline.stage_functions(default_machine(), 10, 0.0371, (1.0, 2.0, 3.0), 1e-5)
+    spline.stage_functions(default_machine(), 10, 0.0371, declaration.Terms((1.0, 2.0, 3.0), 1e-5))
     assert len(list(tmp_path.glob("*.so"))) == 2  # full and trial: machine, grid and weights are data
 
 
@@ -59,7 +59,7 @@ def test_buffered_evaluation_equals_mapped_casadi():
     n = spline.Buffered.CHUNK * 2 + 7
     rng = np.random.default_rng(4)
     args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in() - 1)]
-    k = declaration.data(default_machine(), 0.05, (1.0, 2.0, 0.5), 1e-6)
+    k = declaration.data(default_machine(), 0.05, declaration.Terms((1.0, 2.0, 0.5), 1e-6))
     got = spline.Buffered(fn, n, [k])(*args)
     want = fn.map(n)(*[a.T for a in args], np.tile(k[:, None], (1, n)))
     for g, w in zip(got, want, strict=True):

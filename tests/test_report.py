@@ -22,7 +22,7 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
 def test_figures_are_figures(verification_problem):
     plan = plan_analytic(verification_problem)
     figs = plan_figures(plan, verify(plan, verification_problem.machine), verification_problem.machine)
-    assert set(figs) == {"g", "arm", "gimbal", "timeline"}
+    assert set(figs) == {"g", "arm", "gimbal", "body", "timeline"}
     assert all(isinstance(f, Figure) for f in figs.values())
     # violations are marked on the gimbal figure (the analytic plan breaks the pitch limit)
     labels = [line.get_label() for ax in figs["gimbal"].axes for line in ax.get_lines()]
@@ -42,11 +42,11 @@ def report(tmp_path_factory):
 
 
 def test_report_files(report):
-    for name in ("g", "arm", "gimbal", "timeline", "compare"):
+    for name in ("g", "arm", "gimbal", "body", "timeline", "compare"):
         assert (report / f"{name}.png").stat().st_size > 10_000
     html = (report / "report.html").read_text()
     assert "http://" not in html and "https://" not in html  # self-contained
-    assert html.count("data:image/png;base64,") == 5 and "id='limits'" in html and "id='compare'" in html
+    assert html.count("data:image/png;base64,") == 6 and "id='limits'" in html and "id='compare'" in html
     assert json.loads((report / "summary.json").read_text())["method"] == "optimal"
 
 
@@ -56,7 +56,7 @@ def test_plan_plot_writes_the_pngs(tmp_path):
     res = subprocess.run([sys.executable, "-m", "htc_plan.cli", "plan", str(demand), "--method", "analytic",
                           "--plot", "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in (tmp_path / "o").glob("*.png")) == ["arm.png", "g.png", "gimbal.png", "timeline.png"]
+    assert sorted(p.name for p in (tmp_path / "o").glob("*.png")) == ["arm.png", "body.png", "g.png", "gimbal.png", "timeline.png"]
 
 
 def chromium() -> str | None:
@@ -78,6 +78,6 @@ def test_report_renders_in_chromium(report, tmp_path):
         rows = page.eval_on_selector_all("#limits tr", "rows => rows.length")
         page.screenshot(path=str(tmp_path / "report.png"), full_page=True)
         browser.close()
-    assert len(sizes) == 5 and all(done and w > 0 and h > 0 for done, w, h in sizes)
+    assert len(sizes) == 6 and all(done and w > 0 and h > 0 for done, w, h in sizes)
     assert rows > 10  # header + one row a limit
     assert (tmp_path / "report.png").stat().st_size > 10_000

@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 
 from htc_plan.model.machine import default_machine
-from htc_plan.optimal import shooting
+from htc_plan.optimal import declaration, shooting
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
 def test_assembled_derivatives_match_casadi(solver):
     n = 7
-    pieces = shooting.build(default_machine(), n, 0.05, (1.0, 2.0, 0.5), 1e-6, solver)
+    pieces = shooting.build(default_machine(), n, 0.05, declaration.Terms((1.0, 2.0, 0.5), 1e-6), solver)
     w, par, f, g = pieces.w, pieces.par, pieces.f, pieces.g
     rng = np.random.default_rng(1)
     wv, pv = rng.normal(size=w.shape[0]), rng.normal(size=par.shape[0])

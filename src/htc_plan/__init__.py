@@ -71,4 +71,5 @@ def write_outputs(folder: str | Path, problem: Problem, result: Outcome, run_tim
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    return write(out, result.plan, summary(problem, result, run_time_s), replace_good or result.success)
+    return write(out, result.plan, summary(problem, result, run_time_s), replace_good or result.success,
+                 problem.machine)

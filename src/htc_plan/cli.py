@@ -24,7 +24,9 @@ from . import __version__
 from .checks.diagnose import diagnose
 from .checks.outcome import EXIT_INPUT, EXIT_LIMIT, EXIT_OK, Outcome, outcome
 from .checks.verify import Verification, deviations
+from .checks.vestibular import vestibular
 from .model.errors import ProblemError
+from .model.machine import Machine
 from .model.plan import Plan
 from .model.problem import SOLVERS, WARM_STARTS, Method, Problem
 from .output.files import jsonable, write_atomic, write_outputs
@@ -37,6 +39,7 @@ from .output.report import (
     limit_table,
     summary,
     tracking_table,
+    vestibular_text,
 )
 from .planners.base import Hooks
 
@@ -200,7 +203,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             progress.stage("figures")
             pngs = figure_pngs(out, problem)
     if args.out is not None:  # the outputs first: a reader that closes stdout early loses nothing
-        suffix = _write_outputs(args.out, out.plan, out.info, replace_good=(out.code == EXIT_OK or args.force))
+        suffix = _write_outputs(args.out, out.plan, out.info, (out.code == EXIT_OK or args.force), problem.machine)
         if args.plot:
             _write_pngs(args.out, pngs, suffix)
     if not args.quiet:
@@ -245,7 +248,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         if args.compare:
             pngs["compare"] = _png(compare_figure({m: o.plan for m, o in outcomes.items()}))
             rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
-    suffix = _write_outputs(args.out, main.plan, main.info, replace_good=(main.code == EXIT_OK or args.force))
+    suffix = _write_outputs(args.out, main.plan, main.info, (main.code == EXIT_OK or args.force), problem.machine)
     _write_pngs(args.out, pngs, suffix)
     report = args.out / f"report{suffix}.html"
     write_atomic(report, page(main.info, pngs, rows))
@@ -270,7 +273,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.out is not None:
         for m, o in outcomes.items():
             (args.out / m).mkdir(exist_ok=True)
-            _write_outputs(args.out / m, o.plan, o.info, replace_good=True)
+            _write_outputs(args.out / m, o.plan, o.info, True, problem.machine)
         table = {"problem": problem.source, "rows": rows, "findings": [f.as_dict() for f in findings]}
         text = json.dumps(jsonable(table), indent=2, allow_nan=False)
         write_atomic(args.out / "compare.json", text + "\n")
@@ -303,6 +306,7 @@ def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN
               f"{', '.join(d.limits) or 'none'}")
     if len(devs) > 5:
         _print(f"(+{len(devs) - 5} more departures above 0.05 g; all in summary.json)")
+    _print(vestibular_text(vestibular(plan, problem.vestibular)))
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"
     _print(f"violated: {bad}\nbinding: {binding}")
@@ -318,8 +322,8 @@ def _check_writable(out: Path) -> None:
         raise ProblemError(str(out), "--out", str(out), rule) from None
 
 
-def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool) -> str:
-    suffix = write_outputs(out, plan, info, replace_good)
+def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool, machine: Machine) -> str:
+    suffix = write_outputs(out, plan, info, replace_good, machine)
     if suffix:
         _print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
               f"plan{suffix}.csv and summary{suffix}.json (--force replaces it)", file=sys.stderr)

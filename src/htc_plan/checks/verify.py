@@ -109,7 +109,8 @@ def onset_rates(t: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def verify(plan: Plan, machine: Machine) -> Verification:
-    """All limit checks and tracking errors of a plan, G recomputed from its joints."""
+    """All limit checks and tracking errors of a plan, G recomputed from its joints: the machine's
+    limits at the gimbal centre, the tracking at the plan's cabin point."""
     t = plan.t
     g = achieved_g(plan.joints, machine)
     checks = []
@@ -136,7 +137,8 @@ def verify(plan: Plan, machine: Machine) -> Verification:
             checks.append(check_range(f"{axis.name}.onset", "g/s", tr, rates[:, i], -r, r))
     mag = np.linalg.norm(g, axis=1)
     checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf, can_bind=False))
-    return Verification(tuple(checks), tracking_errors(t, g, plan.g_ref))
+    at_point = achieved_g(plan.joints, machine, plan.point_m) if any(plan.point_m) else g
+    return Verification(tuple(checks), tracking_errors(t, at_point, plan.g_ref))
 
 
 def tracking_errors(t: np.ndarray, g: np.ndarray, g_ref: np.ndarray) -> tuple[TrackingError, ...]:

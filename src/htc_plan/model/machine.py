@@ -53,6 +53,11 @@ class Machine:
     gy: AxisLimits
     gz: AxisLimits
     source: str = ""
+    points: tuple[tuple[str, tuple[float, float, float]], ...] = (("head", (0.0, 0.0, 0.0)),)
+
+    def point(self, name: str) -> tuple[float, float, float]:
+        """A named cabin point's offset from the gimbal centre (m, cabin axes)."""
+        return dict(self.points)[name]
 
     @property
     def joints(self) -> tuple[JointLimits, JointLimits, JointLimits]:
@@ -93,7 +98,7 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
     path = Path(path)
     file = label or str(path)
     top = Table(file, read_toml(path))
-    top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", *JOINTS, *AXES])
+    top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", "points", *JOINTS, *AXES])
     arm_length = top.number("arm_length_m", positive=True, high=1000.0)
     gravity = top.number("gravity_m_per_s2", 9.81, positive=True, high=1000.0)
 
@@ -129,6 +134,13 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
         onset = t.number("max_onset_g_per_s", positive=True, high=1e3)
         return AxisLimits(name, lo, hi, onset)
 
+    points = {"head": (0.0, 0.0, 0.0)}  # the paper's head, at the gimbal centre, unless the file says otherwise
+    if top.has("points"):
+        pt = top.table("points")
+        for key in pt.data:
+            points[key] = tuple(float(v) for v in pt.numbers(key, 3))
+            if max(abs(v) for v in points[key]) > 5.0:
+                raise pt.fail(key, list(points[key]), "a cabin point must lie within 5 m of the gimbal centre")
     return Machine(
         name=top.string("name", Path(path).stem),
         arm_length_m=arm_length,
@@ -140,4 +152,5 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
         gy=axis("gy", 0.0),
         gz=axis("gz", 1.0),
         source=file,
+        points=tuple(points.items()),  # type: ignore[arg-type]
     )

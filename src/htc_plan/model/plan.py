@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ProblemError
-from .kinematics import cabin_g
+from .kinematics import body_g, cabin_angular_acceleration, cabin_g, cabin_rate, cross_coupled
 from .machine import Machine
 
 JOINT_COLUMNS = ("psi", "psi_d", "psi_dd", "phi", "phi_d", "phi_dd", "theta", "theta_d", "theta_dd")
+STATE_COLUMNS = ("psi_d", "psi_dd", "phi", "phi_d", "phi_dd", "theta", "theta_d", "theta_dd")  # of body_g
 G_COLUMNS = ("gx", "gy", "gz")
 REF_COLUMNS = ("gx_ref", "gy_ref", "gz_ref")
 CSV_COLUMNS = ("t", *JOINT_COLUMNS, *G_COLUMNS, *REF_COLUMNS)
@@ -40,7 +41,8 @@ class SolverReport:
 class Plan:
     """Joint motion on the output grid. Arrays have time along axis 0.
 
-    joints columns: ψ, ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈ (rad, rad/s, rad/s²); g and g_ref: (x, y, z) in g.
+    joints columns: ψ, ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈ (rad, rad/s, rad/s²); g and g_ref: (x, y, z) in g,
+    at the cabin point point_m (m from the gimbal centre, cabin axes) the demand is for.
     """
 
     t: np.ndarray
@@ -50,6 +52,7 @@ class Plan:
     method: str
     solver: SolverReport | None = None
     settings: dict[str, object] = field(default_factory=dict)
+    point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def column(self, name: str) -> np.ndarray:
         return self.joints[:, JOINT_COLUMNS.index(name)]
@@ -57,9 +60,12 @@ class Plan:
     def table(self) -> np.ndarray:
         return np.column_stack([self.t, self.joints, self.g, self.g_ref])
 
-    def to_csv_text(self) -> str:
+    def to_csv_text(self, extra: dict[str, np.ndarray] | None = None) -> str:
+        """The public columns, then any extra ones (name -> values on the plan's grid)."""
+        extra = extra or {}
+        table = np.column_stack([self.table(), *extra.values()]) if extra else self.table()
         buf = io.StringIO()
-        np.savetxt(buf, self.table(), delimiter=",", fmt="%.17g", header=",".join(CSV_COLUMNS), comments="")
+        np.savetxt(buf, table, delimiter=",", fmt="%.17g", header=",".join([*CSV_COLUMNS, *extra]), comments="")
         return buf.getvalue()
 
 
@@ -71,18 +77,52 @@ def make_plan(
     method: str,
     solver: SolverReport | None = None,
     settings: dict[str, object] | None = None,
+    point_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> Plan:
-    """A Plan whose achieved G is the forward kinematics of its joints."""
-    g = achieved_g(joints, machine)
-    return Plan(t, joints, g, g_ref, method, solver, dict(settings or {}))
+    """A Plan whose achieved G is the forward kinematics of its joints, at the cabin point point_m."""
+    g = achieved_g(joints, machine, point_m)
+    return Plan(t, joints, g, g_ref, method, solver, dict(settings or {}), tuple(point_m))  # type: ignore[arg-type]
 
 
-def achieved_g(joints: np.ndarray, machine: Machine) -> np.ndarray:
-    """Eq 5.3 on every row of a joints array (n×3, g)."""
-    c = {n: joints[:, i] for i, n in enumerate(JOINT_COLUMNS)}
-    gx, gy, gz = cabin_g(c["psi_d"], c["psi_dd"], c["phi"], c["theta"],
-                         machine.arm_length_m, machine.gravity_m_per_s2)
-    return np.column_stack([gx, gy, gz])
+def _columns(joints: np.ndarray) -> dict[str, np.ndarray]:
+    return {n: joints[:, i] for i, n in enumerate(JOINT_COLUMNS)}
+
+
+def achieved_g(joints: np.ndarray, machine: Machine, point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+               ) -> np.ndarray:
+    """G (n×3, g) on every row of a joints array: eq 5.3 at the gimbal centre, or at a cabin point
+    point_m (m, cabin axes) with the rigid-body terms of its offset."""
+    c = _columns(joints)
+    d, g = machine.arm_length_m, machine.gravity_m_per_s2
+    if not any(point_m):
+        return np.column_stack(cabin_g(c["psi_d"], c["psi_dd"], c["phi"], c["theta"], d, g))
+    return np.column_stack(body_g(*(c[n] for n in STATE_COLUMNS), tuple(point_m), d, g))
+
+
+def cabin_motion(joints: np.ndarray) -> dict[str, np.ndarray]:
+    """The cabin's absolute angular velocity (rad/s) and acceleration (rad/s²) in cabin axes, and
+    the cross-coupled part of the acceleration, by axis: omega_x, ..., alpha_x, ..., coupled_x, ..."""
+    c = _columns(joints)
+    rates = (c["psi_d"], c["phi"], c["phi_d"], c["theta"], c["theta_d"])
+    omega = cabin_rate(*rates)
+    alpha = cabin_angular_acceleration(*(c[n] for n in STATE_COLUMNS))
+    coupled = cross_coupled(*rates)
+    out = {}
+    for name, v in (("omega", omega), ("alpha", alpha), ("coupled", coupled)):
+        out.update({f"{name}_{a}": np.asarray(x) * np.ones(len(joints)) for a, x in zip("xyz", v, strict=True)})
+    return out
+
+
+def extra_columns(plan: Plan, machine: Machine) -> dict[str, np.ndarray]:
+    """The plan CSV's columns after the public ones: G at each named cabin point of the machine
+    (gx_head, gy_head, gz_head, gx_heart, ...), then the cabin's ω and α (omega_x, ..., alpha_z)."""
+    out: dict[str, np.ndarray] = {}
+    for name, r in machine.points:
+        g = achieved_g(plan.joints, machine, r)
+        out.update({f"{axis}_{name}": g[:, i] for i, axis in enumerate(G_COLUMNS)})
+    motion = cabin_motion(plan.joints)
+    out.update({k: v for k, v in motion.items() if not k.startswith("coupled")})
+    return out
 
 
 def read_plan_csv(path: Path, method: str = "file") -> Plan:

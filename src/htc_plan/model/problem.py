@@ -51,6 +51,15 @@ _ENUMS = {"method": Method, "arm_offset": ArmOffset, "solver": Solver, "warm_sta
 
 
 @dataclass(frozen=True)
+class VestibularThresholds:
+    """Detection thresholds of the vestibular load (deg/s, deg/s²): typical perception thresholds
+    of the semicircular canals (checks.vestibular says where from)."""
+
+    rate_deg_per_s: float = 2.0
+    acceleration_deg_per_s2: float = 0.5
+
+
+@dataclass(frozen=True)
 class PlannerSettings:
     """How to plan. Times in s; weights on the (x, y, z) squared G error."""
 
@@ -84,6 +93,9 @@ class Problem:
     rate_hz: float = 200.0
     settings: PlannerSettings = field(default_factory=PlannerSettings)
     source: str = ""
+    point: str = "head"  # where in the cabin the demand is for: a machine point's name, or "custom"
+    point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # its offset from the gimbal centre (m, cabin axes)
+    vestibular: VestibularThresholds = field(default_factory=VestibularThresholds)
 
     @property
     def dt(self) -> float:
@@ -103,25 +115,49 @@ def load_problem(path: str | Path) -> Problem:
         raise ProblemError(str(path), "", path.suffix, "must be a problem .toml or a demand .csv")
     file = str(path)
     top = Table(file, read_toml(path))
-    top.check_keys(["name", "description", "machine", "rate_hz", "demand", "planner"])
+    top.check_keys(["name", "description", "machine", "rate_hz", "demand", "planner", "vestibular"])
     name = top.string("name", path.stem)
     top.string("description", "")
     machine = find_machine(top.string("machine", "HTC-07"), path.parent, file) if top.has("machine") \
         else default_machine()
     rate = top.number("rate_hz", 200.0, positive=True, low=1.0, high=10_000.0)
-    demand = _read_demand(top.table("demand", required=True), path)
+    table = top.table("demand", required=True)
+    demand = _read_demand(table, path)
+    point, point_m = _read_point(table, machine)
     settings = _read_settings(top.table("planner"), rate)
-    return Problem(name, machine, demand, rate, settings, file)
+    thresholds = _read_thresholds(top.table("vestibular"))
+    return Problem(name, machine, demand, rate, settings, file, point, point_m, thresholds)
+
+
+def _read_thresholds(table: Table) -> VestibularThresholds:
+    table.check_keys(["rate_threshold_deg_per_s", "acceleration_threshold_deg_per_s2"])
+    d = VestibularThresholds()
+    return VestibularThresholds(
+        table.number("rate_threshold_deg_per_s", d.rate_deg_per_s, positive=True, high=1e4),
+        table.number("acceleration_threshold_deg_per_s2", d.acceleration_deg_per_s2, positive=True, high=1e5))
+
+
+def _read_point(table: Table, machine: Machine) -> tuple[str, tuple[float, float, float]]:
+    """[demand] point = "heart" (a point of the machine file) or point_m = [x, y, z] (m, cabin axes)."""
+    if table.has("point") and table.has("point_m"):
+        raise table.fail("point_m", table.data["point_m"], "give point or point_m, not both")
+    if table.has("point_m"):
+        offset = table.numbers("point_m", 3)
+        if max(abs(v) for v in offset) > 5.0:
+            raise table.fail("point_m", list(offset), "a cabin point must lie within 5 m of the gimbal centre")
+        return "custom", offset  # type: ignore[return-value]
+    name = table.string("point", "head", [n for n, _ in machine.points])
+    return name, machine.point(name)
 
 
 def _read_demand(table: Table, path: Path) -> Demand:
     seat = table.number("seat_back_deg", 0.0, low=-90.0, high=90.0)
     if table.has("csv"):
-        table.check_keys(["csv", "seat_back_deg"])
+        table.check_keys(["csv", "seat_back_deg", "point", "point_m"])
         csv_path = Path(table.string("csv"))
         demand = read_demand_csv(csv_path if csv_path.is_absolute() else path.parent / csv_path)
     else:
-        table.check_keys(["start_g", "seat_back_deg", *AXES])
+        table.check_keys(["start_g", "seat_back_deg", "point", "point_m", *AXES])
         start = table.numbers("start_g", 3, (0.0, 0.0, 1.0))
         axes = {a: read_segments(table, a) for a in AXES}
         if not any(axes.values()):

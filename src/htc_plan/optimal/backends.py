@@ -3,7 +3,7 @@
 - Banded: the spline form by the banded interior-point method (ipm); when it stops short,
   `continue_with_ipopt` hands its last point to IPOPT on the same spline NLP.
 - Shooting: the multiple-shooting form by IPOPT or fatrop (casadi's nlpsol).
-Each back-end is built once per structure (machine, grid, weights, options) and cached.
+Each back-end is built once per structure (machine, grid, objective terms, options) and cached.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from ..model.machine import Machine
 from ..model.problem import Solver
 from . import ipm, shooting, spline
 from .assembly import WindowNLP, window_nlp
-from .declaration import NX, bounds, control_scale, state_scale
+from .declaration import NX, Terms, bounds, control_scale, state_scale
 from .grid import Grid
 from .status import SolverStatus
 
@@ -152,9 +152,9 @@ class _Nlpsol:
 class Shooting:
     """The multiple-shooting form by IPOPT or fatrop."""
 
-    def __init__(self, m: Machine, grid: Grid, weights: tuple[float, float, float], reg: float, o: Options) -> None:
+    def __init__(self, m: Machine, grid: Grid, terms: Terms, o: Options) -> None:
         n = grid.n
-        nlp = shooting.build(m, n, grid.h, weights, reg, str(o.solver))
+        nlp = shooting.build(m, n, grid.h, terms, str(o.solver))
         structure = {"N": n, "nx": [NX] * (n + 1), "nu": [shooting.NU] * n + [0],
                      "ng": [shooting.ROWS] * n + [0]}
         self.nlpsol = _Nlpsol(nlp, o.solver, o, structure)
@@ -177,9 +177,9 @@ class Shooting:
 class Banded:
     """The spline form by the banded interior-point method, with IPOPT on the same NLP behind it."""
 
-    def __init__(self, m: Machine, grid: Grid, weights: tuple[float, float, float], reg: float, o: Options) -> None:
-        self.m, self.grid, self.weights, self.reg, self.options = m, grid, weights, reg, o
-        self.fns = spline.stage_functions(m, grid.n, grid.h, weights, reg)
+    def __init__(self, m: Machine, grid: Grid, terms: Terms, o: Options) -> None:
+        self.m, self.grid, self.terms, self.options = m, grid, terms, o
+        self.fns = spline.stage_functions(m, grid.n, grid.h, terms)
         self.n_vars, self.n_cons = spline.NB * grid.n, spline.ROWS * grid.n
 
     def solve(self, task: Task, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> Solution:
@@ -199,7 +199,7 @@ class Banded:
 
     def continue_with_ipopt(self, task: Task, y: np.ndarray, factors: Mapping[str, float]) -> Solution:
         """IPOPT on the same spline NLP from the point where the banded method stopped."""
-        nlpsol = _spline_ipopt(self.m, self.grid.n, self.grid.h, self.weights, self.reg, self.options)
+        nlpsol = _spline_ipopt(self.m, self.grid.n, self.grid.h, self.terms, self.options)
         lbx, ubx = np.full(len(y), -np.inf), np.full(len(y), np.inf)
         fixed = spline.STRUCTURE.fixed
         lbx[:fixed] = ubx[:fixed] = y[:fixed]
@@ -213,9 +213,9 @@ class Banded:
 
 
 @lru_cache(maxsize=4)
-def _spline_ipopt(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float, o: Options
+def _spline_ipopt(m: Machine, n: int, h: float, terms: Terms, o: Options
                   ) -> _Nlpsol:
-    nlp = window_nlp(spline.stage_function(m, h, weights, reg), n, spline.NB, upper_hessian=True)
+    nlp = window_nlp(spline.stage_function(m, h, terms), n, spline.NB, upper_hessian=True)
     return _Nlpsol(nlp, Solver.IPOPT, Options(Solver.IPOPT, o.max_iter, o.tol, o.time_limit_s, o.verbose))
 
 
@@ -236,11 +236,11 @@ Backend = Banded | Shooting
 
 
 @lru_cache(maxsize=16)
-def backend(m: Machine, grid: Grid, weights: tuple[float, float, float], reg: float, o: Options) -> Backend:
+def backend(m: Machine, grid: Grid, terms: Terms, o: Options) -> Backend:
     """The back-end of this structure (cached: the demand enters through the Task)."""
     if o.solver is Solver.BANDED:
-        return Banded(m, grid, weights, reg, o)
-    return Shooting(m, grid, weights, reg, o)
+        return Banded(m, grid, terms, o)
+    return Shooting(m, grid, terms, o)
 
 
 @contextlib.contextmanager

@@ -16,7 +16,8 @@ between); the jerks are the controls and carry the drive's jerk limits.
 The shooting form (`shooting`, for IPOPT and fatrop) and the spline form (`spline`, for the banded
 interior-point method) both call `stage` with the interval's end states and control in their own
 coordinates, and both take their bounds from `bounds`: neither writes a term or a limit of its own.
-The machine, grid step and weights enter as data (`Data`), so compiled code serves every problem.
+The machine, grid step and objective terms enter as data (`Data`), so compiled code serves every
+problem. The demand is tracked at its cabin point; the machine's limits hold at the gimbal centre.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..model.kinematics import cabin_g, cabin_g_rate
+from ..model.kinematics import body_g, cabin_g, cabin_g_rate
 from ..model.machine import AXES, Machine
 
 NX, NU = 8, 3  # states and controls of one interval
@@ -36,6 +37,17 @@ NPAR = 9  # stage parameters: G_ref at the start, the midpoint and the end of th
 ARM, ROLL, PITCH = (0, 1), (2, 3, 4), (5, 6, 7)  # state columns of each joint's chain
 MARGIN = 1 - 1e-6  # bounds shrunk by this: keeps the solver's tolerance and round-off inside
 TRACK_RATE = 2.0  # rad/s, the scale of roll and pitch rates (no machine limit; a typical magnitude)
+
+
+@dataclass(frozen=True)
+class Terms:
+    """What the objective weighs, the problem's part of the data: the weights of the squared G
+    error per axis, the regularisation of the jerks, and the cabin point the demand is for
+    (m from the gimbal centre, cabin axes; the paper's head at the centre by default)."""
+
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    regularisation: float = 1e-4
+    point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -62,10 +74,11 @@ class Data:
     pitch_range: Any
     x_scale: Any  # (8,) physical state = scale × scaled state
     u_scale: Any  # (3,)
+    point: Any  # (3,) the cabin point the demand is for (m)
 
 
 SIZES = {"weights": 3, "onset": 3, "g_low": 3, "g_high": 3, "roll_range": 2, "pitch_range": 2,
-         "x_scale": NX, "u_scale": NU}
+         "x_scale": NX, "u_scale": NU, "point": 3}
 NDATA = sum(SIZES.get(f.name, 1) for f in fields(Data))
 
 
@@ -109,16 +122,18 @@ def _range(j: Any) -> tuple[float, float]:
     return (j.min_angle, j.max_angle) if j.min_angle is not None and j.max_angle is not None else (-np.inf, np.inf)
 
 
-def data(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> np.ndarray:
-    """The data vector of a machine, grid step (s), weights and regularisation."""
+def data(m: Machine, h: float, terms: Terms) -> np.ndarray:
+    """The data vector of a machine, grid step (s) and objective terms."""
     return pack(Data(
-        h=h, weights=weights, reg=reg, arm_length_m=m.arm_length_m, gravity_m_per_s2=m.gravity_m_per_s2,
+        h=h, weights=terms.weights, reg=terms.regularisation, arm_length_m=m.arm_length_m,
+        gravity_m_per_s2=m.gravity_m_per_s2,
         onset=[a.max_onset for a in m.axes], g_low=[a.min_g for a in m.axes], g_high=[a.max_g for a in m.axes],
         arm_speed=m.arm.max_speed if m.arm.max_speed is not None else np.inf,
         arm_acceleration=m.arm.max_acceleration, roll_acceleration=m.roll.max_acceleration,
         pitch_acceleration=m.pitch.max_acceleration, arm_jerk=_jerk_scale(m.arm, jerk_bound(m)),
         roll_jerk=_jerk_scale(m.roll, np.inf), pitch_jerk=_jerk_scale(m.pitch, np.inf),
-        roll_range=_range(m.roll), pitch_range=_range(m.pitch), x_scale=state_scale(m), u_scale=control_scale(m)))
+        roll_range=_range(m.roll), pitch_range=_range(m.pitch), x_scale=state_scale(m), u_scale=control_scale(m),
+        point=terms.point_m))
 
 
 @dataclass(frozen=True)
@@ -156,8 +171,15 @@ def integrate(x: Any, u: Any, h: Any) -> list[Any]:
 
 
 def cabin_g_of(x: Any, c: Data) -> Any:
-    """Eq 5.3 at state x: (Gx, Gy, Gz) in g."""
+    """Eq 5.3 at state x: (Gx, Gy, Gz) at the gimbal centre, in g (where the machine's limits hold)."""
     return ca.vertcat(*cabin_g(x[0], x[1], x[2], x[5], c.arm_length_m, c.gravity_m_per_s2))
+
+
+def point_g_of(x: Any, c: Data) -> Any:
+    """G at the demand's cabin point at state x (g): eq 5.3 plus the rigid-body terms of the offset."""
+    r = (c.point[0], c.point[1], c.point[2])
+    return ca.vertcat(*body_g(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], r, c.arm_length_m,
+                              c.gravity_m_per_s2))
 
 
 def onset_of(x: Any, u: Any, c: Data) -> tuple[Any, Any, Any]:
@@ -169,7 +191,7 @@ def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data) -> Stage:
     """The interval's cost terms and limit rows from its start and end states and its jerks
     (physical units), its parameters p (NPAR: G_ref at start, midpoint, end) and the data c."""
     xm = ca.vertcat(*integrate(x0, u, c.h / 2))  # the state at the interval's midpoint, exactly
-    e0, em, e1 = cabin_g_of(x0, c) - p[0:3], cabin_g_of(xm, c) - p[3:6], cabin_g_of(x1, c) - p[6:9]
+    e0, em, e1 = point_g_of(x0, c) - p[0:3], point_g_of(xm, c) - p[3:6], point_g_of(x1, c) - p[6:9]
     g1 = cabin_g_of(x1, c)
     v = u / c.u_scale
     costs = {
@@ -226,7 +248,7 @@ def bounds(k: np.ndarray, factors: Mapping[str, float] | None = None, margin: fl
 
 def limits(m: Machine) -> dict[str, tuple[float, float]]:
     """Each declared limit's physical (low, high) for machine m, by name."""
-    k = data(m, 1.0, (1.0, 1.0, 1.0), 0.0)
+    k = data(m, 1.0, Terms())
     scale = np.asarray(_SCALES(k), dtype=float).ravel()
     lo, hi = bounds(k, margin=1.0)
     pairs = zip(ROW_NAMES, lo * scale, hi * scale, strict=True)

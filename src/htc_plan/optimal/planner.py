@@ -20,7 +20,7 @@ from ..model.plan import Plan, SolverReport, make_plan
 from ..model.problem import Problem, WarmStart
 from ..planners.base import Hooks
 from .backends import Banded, Options, Solution, Task, backend
-from .declaration import cost_terms, data, tightened
+from .declaration import Terms, cost_terms, data, tightened
 from .grid import Grid, control_grid, dense, rollout, stage_parameters
 from .status import SolverStatus
 from .warmstart import guess_from_plan, initial_state, named_guess
@@ -34,10 +34,15 @@ SETTLED_ERROR_G = 0.02  # an error this large on a settled plateau means a poor 
 NEAR_REST_G = 1.05  # below this |G| the arm is near rest, where it tracks slowly by geometry
 
 
+def terms_of(problem: Problem) -> Terms:
+    """The objective terms a problem asks for."""
+    s = problem.settings
+    return Terms(tuple(s.weights), s.regularisation, tuple(problem.point_m))  # type: ignore[arg-type]
+
+
 def objective(problem: Problem, grid: Grid, x: np.ndarray, u: np.ndarray) -> float:
     """The declared objective at node states x and controls u (physical units), for comparing plans."""
-    s = problem.settings
-    k = data(problem.machine, grid.h, s.weights, s.regularisation)
+    k = data(problem.machine, grid.h, terms_of(problem))
     return sum(cost_terms(x, u, stage_parameters(problem, grid), k).values())
 
 
@@ -112,7 +117,8 @@ class _Run:
     def judge(self, sol: Solution) -> _Attempt:
         m = self.problem.machine
         xs = rollout(self.task.x0, sol.u, self.grid.h)
-        plan = make_plan(self.t_out, dense(self.grid, xs, sol.u, self.t_out), self.g_ref, m, "optimal")
+        plan = make_plan(self.t_out, dense(self.grid, xs, sol.u, self.t_out), self.g_ref, m, "optimal",
+                         point_m=self.problem.point_m)
         return _Attempt(sol, xs, plan, verify(plan, m))
 
 
@@ -128,8 +134,9 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     m, s = problem.machine, problem.settings
     grid = control_grid(problem)
     options = Options(s.solver, s.max_iter, s.tol, s.time_limit_s, hooks.verbose)
-    solver = backend(m, grid, tuple(s.weights), s.regularisation, options)
-    k = data(m, grid.h, s.weights, s.regularisation)
+    terms = terms_of(problem)
+    solver = backend(m, grid, terms, options)
+    k = data(m, grid.h, terms)
     deadline = total + s.time_limit_s if s.time_limit_s else math.inf
     task = Task(grid, k, stage_parameters(problem, grid), initial_state(problem), deadline,
                 hooks.on_iteration, hooks.on_log)
@@ -158,7 +165,7 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     chosen = kept or best
     settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": str(s.solver),
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
-    return make_plan(t_out, chosen.plan.joints, run.g_ref, m, "optimal", report, settings)
+    return make_plan(t_out, chosen.plan.joints, run.g_ref, m, "optimal", report, settings, problem.point_m)
 
 
 def _keep_warm_start(run: _Run, u_guess: np.ndarray, best: _Attempt) -> _Attempt | None:

@@ -13,16 +13,16 @@ import numpy as np
 
 from ..model.machine import Machine
 from .assembly import WindowNLP, window_nlp
-from .declaration import NPAR, NU, NX, ROWS, data, integrate, scaled_rows, stage, unpack
+from .declaration import NPAR, NU, NX, ROWS, Terms, data, integrate, scaled_rows, stage, unpack
 
 STRIDE = NX + NU  # variables per stage
 NZ = 2 * NX + NU  # variables one stage sees
 NG = NX + ROWS  # constraints of one stage: the gap, then the limit rows
 
 
-def stage_function(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> ca.Function:
+def stage_function(m: Machine, h: float, terms: Terms) -> ca.Function:
     """stage(z, p) -> (cost, [gap, rows]) with z = [x_k, u_k, x_k+1] scaled, p the stage's NPAR."""
-    c = unpack(ca.DM(data(m, h, weights, reg)))
+    c = unpack(ca.DM(data(m, h, terms)))
     z, p = ca.SX.sym("z", NZ), ca.SX.sym("p", NPAR)
     x, u = z[:NX] * c.x_scale, z[NX:STRIDE] * c.u_scale
     x1 = ca.vertcat(*integrate(x, u, c.h))
@@ -30,10 +30,10 @@ def stage_function(m: Machine, h: float, weights: tuple[float, float, float], re
     return ca.Function("stage", [z, p], [s.cost, ca.vertcat(z[STRIDE:] - x1 / c.x_scale, scaled_rows(s))])
 
 
-def build(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float, solver: str
+def build(m: Machine, n: int, h: float, terms: Terms, solver: str
           ) -> WindowNLP:
     """The shooting NLP over n intervals of h seconds, with derivatives for `solver`."""
-    return window_nlp(stage_function(m, h, weights, reg), n, STRIDE, upper_hessian=(solver == "ipopt"))
+    return window_nlp(stage_function(m, h, terms), n, STRIDE, upper_hessian=(solver == "ipopt"))
 
 
 def pack(x: np.ndarray, u: np.ndarray, x_scale: np.ndarray, u_scale: np.ndarray) -> np.ndarray:

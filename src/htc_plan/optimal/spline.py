@@ -26,7 +26,21 @@ import numpy as np
 
 from ..model.machine import Machine
 from .compiled import compiled
-from .declaration import NDATA, NPAR, NX, PITCH, ROLL, ROWS, data, limits, scaled_rows, stage, state_scale, unpack
+from .declaration import (
+    NDATA,
+    NPAR,
+    NX,
+    PITCH,
+    ROLL,
+    ROWS,
+    Terms,
+    data,
+    limits,
+    scaled_rows,
+    stage,
+    state_scale,
+    unpack,
+)
 from .ipm import Structure
 
 NB = 3  # coefficients per knot: arm speed, roll, pitch
@@ -107,14 +121,14 @@ class StageFunctions:
     trial: Buffered
 
 
-def stage_functions(m: Machine, n: int, h: float, weights: tuple[float, float, float], reg: float
+def stage_functions(m: Machine, n: int, h: float, terms: Terms
                     ) -> StageFunctions:
     """The cost, limits and derivatives of one interval, evaluated over n intervals, as compiled
     code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise. The
     machine, grid step, weights and regularisation enter as data (declaration.data), so one
     compiled library serves every problem."""
     full, trial = stage_casadi()
-    k = data(m, h, weights, reg)
+    k = data(m, h, terms)
     return StageFunctions(Buffered(compiled(full), n, [k]), Buffered(compiled(trial), n, [k]))
 
 
@@ -142,11 +156,11 @@ def stage_casadi() -> tuple[ca.Function, ca.Function]:
     return full, trial
 
 
-def stage_function(m: Machine, h: float, weights: tuple[float, float, float], reg: float) -> ca.Function:
+def stage_function(m: Machine, h: float, terms: Terms) -> ca.Function:
     """stage(z, p) -> (cost, rows) of one interval with this problem's data, for a casadi NLP
     of the spline form (assembly.window_nlp): what IPOPT solves when the banded method stops."""
     z, p = ca.SX.sym("z", WINDOW), ca.SX.sym("p", NPAR)
-    cost, rows = _stage_terms(z, p, ca.SX(ca.DM(data(m, h, weights, reg))))
+    cost, rows = _stage_terms(z, p, ca.SX(ca.DM(data(m, h, terms))))
     return ca.Function("spline_stage", [z, p], [cost, rows])
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..model.kinematics import arm_frame_g, steady_arm_speed
 from ..model.machine import Machine
-from ..model.plan import Plan
+from ..model.plan import Plan, achieved_g
 from ..model.problem import Problem, WarmStart
 from ..planners.analytic import pitch_angle, plan_analytic, roll_angle
 from ..planners.limited import plan_limited
@@ -15,12 +15,31 @@ from .grid import Grid
 
 
 def initial_state(problem: Problem) -> np.ndarray:
-    """The steady state of the first demand sample: ψ̈ = 0, roll and pitch at rest."""
-    return quasi_static(problem.machine, problem.demand.g[:1])[0]
+    """The steady state of the first demand sample at the demand's cabin point: ψ̈ = 0, roll and
+    pitch at rest."""
+    return quasi_static(problem.machine, problem.demand.g[:1], problem.point_m)[0]
 
 
-def quasi_static(m: Machine, g_ref: np.ndarray) -> np.ndarray:
-    """Each sample's steady-state arm speed and angles (ψ̈ = 0), rates and accelerations zero: (n, 8)."""
+POINT_ITERATIONS = 8  # fixed-point steps from the centre's steady state to the point's
+
+
+def quasi_static(m: Machine, g_ref: np.ndarray, point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                 ) -> np.ndarray:
+    """Each sample's steady-state arm speed and angles (ψ̈ = 0), rates and accelerations zero, so
+    that G at the cabin point point_m is g_ref: (n, 8). Away from the gimbal centre the point's
+    centripetal load is taken off the demand for the centre, by fixed-point steps (it is small
+    beside G: metres against the arm's 8 m)."""
+    target = np.asarray(g_ref, dtype=float)
+    x = _centre_steady(m, target)
+    for _ in range(POINT_ITERATIONS if any(point_m) else 0):
+        joints = np.column_stack([np.zeros(len(x)), x[:, 0], x[:, 1], x[:, 2], x[:, 3], x[:, 4], x[:, 5], x[:, 6],
+                                  x[:, 7]])
+        offset = achieved_g(joints, m, point_m) - achieved_g(joints, m)
+        x = _centre_steady(m, target - offset)
+    return x
+
+
+def _centre_steady(m: Machine, g_ref: np.ndarray) -> np.ndarray:
     d, gr = m.arm_length_m, m.gravity_m_per_s2
     v = np.minimum(steady_arm_speed(np.linalg.norm(g_ref, axis=1), d, gr), m.arm.max_speed or np.inf)
     gx0, gy0, gz0 = arm_frame_g(v, np.zeros_like(v), d, gr)
@@ -60,7 +79,7 @@ def named_guess(problem: Problem, grid: Grid, name: WarmStart) -> tuple[np.ndarr
     """Node states and controls of a named warm start."""
     m = problem.machine
     if name is WarmStart.QUASI_STATIC:
-        return guess_from_states(m, grid, quasi_static(m, problem.demand.sample(grid.nodes)))
+        return guess_from_states(m, grid, quasi_static(m, problem.demand.sample(grid.nodes), problem.point_m))
     if name is WarmStart.LIMITED:
         return guess_from_plan(m, grid, plan_limited(problem))
     return guess_from_plan(m, grid, plan_analytic(problem))

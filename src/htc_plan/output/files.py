@@ -9,7 +9,8 @@ import tempfile
 from pathlib import Path
 
 from ..checks.outcome import EXIT_OK
-from ..model.plan import Plan
+from ..model.machine import Machine
+from ..model.plan import Plan, extra_columns
 
 
 def jsonable(x: object) -> object:
@@ -37,9 +38,12 @@ def write_atomic(path: Path, data: str | bytes) -> None:
         raise
 
 
-def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool) -> str:
-    """plan.csv and summary.json; a failed plan does not replace a successful earlier one: it goes
-    to plan.failed.csv and summary.failed.json. Returns the suffix used ("" or ".failed")."""
+def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool,
+                  machine: Machine | None = None) -> str:
+    """plan.csv (with the machine's cabin points and the cabin's motion after the public columns,
+    where the machine is given) and summary.json; a failed plan does not replace a successful
+    earlier one: it goes to plan.failed.csv and summary.failed.json. Returns the suffix used
+    ("" or ".failed")."""
     suffix = ""
     if not replace_good and (out / "summary.json").exists():
         try:
@@ -49,6 +53,7 @@ def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: 
         if earlier.get("exit_code") == EXIT_OK:
             suffix = ".failed"
     text = json.dumps(jsonable(info), indent=2, allow_nan=False)
-    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_text())
+    extra = extra_columns(plan, machine) if machine is not None else None
+    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_text(extra))
     write_atomic(out / f"summary{suffix}.json", text + "\n")
     return suffix

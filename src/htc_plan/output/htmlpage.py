@@ -63,6 +63,19 @@ def compare_table(rows: list[dict]) -> str:
             f"{body}</table>")
 
 
+def vestibular_table(info: dict) -> str:
+    """The cabin's angular rate and acceleration (head axes): peak, when, RMS, time above threshold."""
+    v = info.get("vestibular") or {}
+    names = {"|omega|": "angular rate", "|alpha|": "angular acceleration", "|coupled|": "cross-coupled acceleration"}
+    rows = "".join(f"<tr><td>{names[k]}</td><td>{_num(m['peak'])} {html.escape(m['unit'])}</td>"
+                   f"<td>{_num(m['peak_time_s'])}</td><td>{_num(m['rms'])}</td><td>{_num(m['time_above_s'])}</td></tr>"
+                   for k, m in v.get("measures", {}).items() if k in names)
+    th = v.get("thresholds", {})
+    return ("<table id='vestibular'><tr><th>quantity</th><th>peak</th><th>at s</th><th>RMS</th>"
+            f"<th>s above threshold</th></tr>{rows}</table><p>Thresholds: {_num(th.get('rate_deg_per_s', 0))} °/s, "
+            f"{_num(th.get('acceleration_deg_per_s2', 0))} °/s² (typical canal perception thresholds).</p>")
+
+
 def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None = None) -> str:
     """The report page: verdict, demand findings, deviations, limit and tracking tables, figures."""
     ok = info["success"]
@@ -97,5 +110,6 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
         parts += ["<h2>Where the plan departs from the demand (largest first)</h2>",
                   "<table id='deviations'><tr><th>s</th><th>max error g</th><th>limits there</th></tr>"
                   f"{dev_rows}</table>"]
+    parts += ["<h2>What the trainee feels</h2>", vestibular_table(info)]
     parts += ["<h2>Figures</h2>", imgs, "</body></html>"]
     return "\n".join(parts)

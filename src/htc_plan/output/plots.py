@@ -9,7 +9,7 @@ from matplotlib.patches import Patch
 
 from ..checks.verify import Verification
 from ..model.machine import AXES, Machine
-from ..model.plan import Plan
+from ..model.plan import Plan, achieved_g, cabin_motion
 
 LIMIT = {"color": "0.35", "linestyle": "--", "linewidth": 0.9}
 BROKEN = {"color": "tab:red", "marker": "x", "linestyle": "none", "markersize": 5}
@@ -152,7 +152,25 @@ def timeline_figure(plan: Plan, verification: Verification) -> Figure:
     return fig
 
 
+def body_figure(plan: Plan, machine: Machine) -> Figure:
+    """What the trainee feels: G along the body (Gz) at each named cabin point, and the cabin's
+    angular rate, angular acceleration and its cross-coupled part, in head axes."""
+    motion = cabin_motion(plan.joints)
+    fig = Figure(figsize=(9, 8), layout="constrained")
+    axes = fig.subplots(4, 1, sharex=True)
+    for name, r in machine.points:
+        axes[0].plot(plan.t, achieved_g(plan.joints, machine, r)[:, 2], lw=1, label=f"{name} {list(r)} m")
+    axes[0].set_ylabel("Gz at body points (g)")
+    for ax, key, label in ((axes[1], "omega", "angular rate (rad/s)"), (axes[2], "alpha", "angular accel. (rad/s²)"),
+                           (axes[3], "coupled", "cross-coupled accel. (rad/s²)")):
+        for a in "xyz":
+            ax.plot(plan.t, motion[f"{key}_{a}"], lw=1, label=f"{a} (head axes)")
+        ax.set_ylabel(label)
+    return _finish(fig, axes, f"What the trainee feels ({plan.method})")
+
+
 def plan_figures(plan: Plan, verification: Verification, machine: Machine) -> dict[str, Figure]:
     """The figures of one plan, by file stem."""
     return {"g": g_figure(plan, machine), "arm": arm_figure(plan, machine),
-            "gimbal": gimbal_figure(plan, machine), "timeline": timeline_figure(plan, verification)}
+            "gimbal": gimbal_figure(plan, machine), "body": body_figure(plan, machine),
+            "timeline": timeline_figure(plan, verification)}

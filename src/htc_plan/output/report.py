@@ -8,6 +8,7 @@ from .. import __version__
 from ..checks.diagnose import Finding
 from ..checks.outcome import Outcome
 from ..checks.verify import LimitCheck, Verification, deviations
+from ..checks.vestibular import Vestibular, vestibular
 from ..model.problem import Problem
 
 
@@ -49,6 +50,21 @@ def tracking_table(v: Verification) -> str:
     return _table(["error", "rms g", "max g", "max at s"], rows)
 
 
+def vestibular_text(v: Vestibular) -> str:
+    """The vestibular load in three lines: peaks, RMS and time above the detection thresholds."""
+    th = v.thresholds
+    lines = []
+    for key, label, unit, limit in (("|omega|", "cabin angular rate", "rad/s", f"{th.rate_deg_per_s:g} °/s"),
+                                    ("|alpha|", "cabin angular acceleration", "rad/s²",
+                                     f"{th.acceleration_deg_per_s2:g} °/s²"),
+                                    ("|coupled|", "  of it cross-coupled", "rad/s²",
+                                     f"{th.acceleration_deg_per_s2:g} °/s²")):
+        m = v.measure(key)
+        lines.append(f"{label}: peak {m.peak:.3g} {unit} at {m.peak_time_s:.2f} s, RMS {m.rms:.3g}, "
+                     f"above {limit} for {m.time_above_s:.1f} s")
+    return "\n".join(lines)
+
+
 def findings_text(findings: tuple[Finding, ...]) -> str:
     if not findings:
         return "No infeasibility found in the demand."
@@ -80,6 +96,8 @@ def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, o
         "problem": problem.source,
         "name": problem.name,
         "machine": problem.machine.name,
+        "point": {"name": problem.point, "offset_m": list(problem.point_m),
+                  "note": "gx, gy, gz and their demands in plan.csv are G at this cabin point"},
         "method": plan.method,
         "rate_hz": problem.rate_hz,
         "settings": {**problem.settings.as_dict(), **plan.settings, "method": plan.method},
@@ -96,6 +114,7 @@ def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, o
         "limits": [c.as_dict() for c in verification.checks],
         "violated": [c.name for c in verification.violated],
         "binding": [c.name for c in verification.binding],
+        "vestibular": vestibular(plan, problem.vestibular).as_dict(),
         "solver": plan.solver.as_dict() if plan.solver is not None else None,
         "run_time_s": run_time_s,
     }

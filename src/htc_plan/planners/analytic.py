@@ -177,7 +177,7 @@ def plan_analytic(problem: Problem, hooks: Hooks | None = None) -> Plan:
     phi_d, phi_dd = backward_rates(phi, dt)
     theta_d, theta_dd = backward_rates(theta, dt)
     joints = np.column_stack([psi, psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd])
-    plan = make_plan(t, joints, g_ref, m, "analytic", None, {"arm_offset": method})
+    plan = make_plan(t, joints, g_ref, m, "analytic", None, {"arm_offset": method}, problem.point_m)
     return with_report(plan, m, f"marched {len(t)} samples, arm offsets by '{method}'", len(t),
                        time.perf_counter() - start)
 

@@ -126,7 +126,7 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
     flat = joints.reshape(n, 9)
     # the arm's angle from its speed (trapezoids): only speed and acceleration were followed
     flat[:, 0] = np.concatenate([[0.0], np.cumsum(0.5 * (flat[1:, 1] + flat[:-1, 1]) * np.diff(t))])
-    plan = make_plan(t, flat, g_ref, m, "limited", None, {"arm_offset": problem.settings.arm_offset})
+    plan = make_plan(t, flat, g_ref, m, "limited", None, {"arm_offset": problem.settings.arm_offset}, problem.point_m)
     extra = {"fallback_steps": fallbacks, "locked_joints": [j for j in range(3) if j not in free]}
     return with_report(plan, m, message, n - 1, time.perf_counter() - start, extra)
 

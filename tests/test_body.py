@@ -1,0 +1,85 @@
+"""What the trainee feels: G at body points, the vestibular load, and demands given at a body point."""
+
+import json
+
+import numpy as np
+import pytest
+
+from htc_plan.checks.vestibular import vestibular
+from htc_plan.cli import main
+from htc_plan.model.errors import ProblemError
+from htc_plan.model.machine import default_machine
+from htc_plan.model.plan import achieved_g, cabin_motion
+from htc_plan.model.problem import load_problem
+
+M = default_machine()
+STEADY = """
+[demand]
+start_g = [0.0, 0.0, 3.0]
+{point}
+[[demand.gz]]
+level_g = 3.0
+onset_g_per_s = 1.0
+hold_s = 4.0
+"""
+
+
+def write(tmp_path, point=""):
+    (tmp_path / "p.toml").write_text(STEADY.format(point=point))
+    return tmp_path / "p.toml"
+
+
+def test_htc07_points_and_defaults():
+    """Head at the gimbal centre (the paper), heart 0.3 m below the eyes, feet forward and below
+    (our choice, reasoned in htc-07.toml)."""
+    assert M.point("head") == (0.0, 0.0, 0.0) and M.point("heart") == (0.0, 0.0, -0.3)
+    assert M.point("feet")[2] < -1.0
+
+
+def test_a_steady_spin_has_no_cross_coupling_and_a_g_gradient(tmp_path):
+    """At a steady 3 g the cabin turns with the arm only: ω is the arm's rate, no cross-coupled
+    term, and the heart 0.3 m down the body feels the centripetal load of its distance from the
+    vertical through the head: ψ̇²·0.3·sin(ε)/g more, ε the body axis's tilt from the vertical
+    (cos ε = cos φ·cos θ, the (z, z) entry of the cabin → Earth rotation)."""
+    p = load_problem(write(tmp_path))
+    from htc_plan.optimal.planner import plan_optimal
+
+    plan = plan_optimal(p)
+    motion = cabin_motion(plan.joints)
+    w = np.sqrt(sum(motion[f"omega_{a}"] ** 2 for a in "xyz"))
+    assert np.allclose(w, plan.column("psi_d"), atol=1e-6)
+    assert np.abs([motion[f"coupled_{a}"] for a in "xyz"]).max() < 1e-6
+    heart = achieved_g(plan.joints, M, M.point("heart"))
+    centre = achieved_g(plan.joints, M)
+    tilt = np.sqrt(1 - (np.cos(plan.column("phi")) * np.cos(plan.column("theta"))) ** 2)
+    gradient = plan.column("psi_d") ** 2 * 0.3 * tilt / M.gravity_m_per_s2
+    assert np.allclose(np.linalg.norm(heart - centre, axis=1), gradient, atol=1e-6)
+    v = vestibular(plan)
+    assert v.measure("|coupled|").peak < 1e-6 and v.measure("|coupled|").time_above_s == 0.0
+    assert v.measure("|omega|").peak == pytest.approx(plan.column("psi_d").max(), rel=1e-6)
+
+
+def test_a_demand_at_the_heart_is_tracked_there(tmp_path):
+    """[demand] point = "heart": the plan's gx, gy, gz are G at the heart and track the demand;
+    the CSV carries G at every named point and the cabin's motion; summary.json says so."""
+    out = tmp_path / "out"
+    assert main(["plan", str(write(tmp_path, 'point = "heart"')), "--out", str(out), "--quiet"]) == 0
+    header = (out / "plan.csv").read_text().split("\n", 1)[0].split(",")
+    assert header[16:] == ["gx_head", "gy_head", "gz_head", "gx_heart", "gy_heart", "gz_heart", "gx_feet",
+                           "gy_feet", "gz_feet", "omega_x", "omega_y", "omega_z", "alpha_x", "alpha_y", "alpha_z"]
+    d = np.genfromtxt(out / "plan.csv", delimiter=",", names=True)
+    assert np.allclose(d["gz"], d["gz_heart"]) and not np.allclose(d["gz"], d["gz_head"], atol=1e-3)
+    assert np.abs(d["gz"] - d["gz_ref"]).max() < 1e-4
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["point"]["name"] == "heart" and summary["point"]["offset_m"] == [0.0, 0.0, -0.3]
+    assert summary["vestibular"]["measures"]["|omega|"]["peak"] > 0
+
+
+def test_point_inputs(tmp_path):
+    p = load_problem(write(tmp_path, "point_m = [0.1, 0.0, -0.5]"))
+    assert p.point == "custom" and p.point_m == (0.1, 0.0, -0.5)
+    for text, key in (('point = "knee"', "point"), ('point = "heart"\npoint_m = [0, 0, 0]', "point_m"),
+                      ("point_m = [0, 0, 9]", "point_m")):
+        with pytest.raises(ProblemError) as err:
+            load_problem(write(tmp_path, text))
+        assert err.value.key.endswith(key)
