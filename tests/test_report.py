@@ -56,7 +56,8 @@ def test_plan_plot_writes_the_pngs(tmp_path):
     res = subprocess.run([sys.executable, "-m", "htc_plan.cli", "plan", str(demand), "--method", "analytic",
                           "--plot", "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in (tmp_path / "o").glob("*.png")) == ["arm.png", "body.png", "g.png", "gimbal.png", "timeline.png"]
+    pngs = sorted(p.name for p in (tmp_path / "o").glob("*.png"))
+    assert pngs == ["arm.png", "body.png", "g.png", "gimbal.png", "timeline.png"]
 
 
 def chromium() -> str | None:
