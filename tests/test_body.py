@@ -1,6 +1,7 @@
 """What the trainee feels: G at body points, the vestibular load, and demands given at a body point."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from htc_plan.model.plan import achieved_g, cabin_motion
 from htc_plan.model.problem import load_problem
 
 M = default_machine()
+ROOT = Path(__file__).resolve().parents[1]
 STEADY = """
 [demand]
 start_g = [0.0, 0.0, 3.0]
@@ -83,3 +85,73 @@ def test_point_inputs(tmp_path):
         with pytest.raises(ProblemError) as err:
             load_problem(write(tmp_path, text))
         assert err.value.key.endswith(key)
+
+
+CORNER = """
+[demand]
+start_g = [0.0, 0.0, 1.4]
+[[demand.gz]]
+level_g = 1.4
+onset_g_per_s = 1.0
+hold_s = 3.0
+[[demand.gz]]
+level_g = 4.0
+onset_g_per_s = 3.0
+hold_s = 4.0
+[planner]
+{planner}
+"""
+
+
+def corner(tmp_path, planner="", machine=None):
+    text = CORNER.format(planner=planner)
+    if machine is not None:
+        text = f'machine = "{machine}"\n' + text
+    (tmp_path / "c.toml").write_text(text)
+    return load_problem(tmp_path / "c.toml")
+
+
+def _angles(plan):
+    cos = np.sum(plan.g * plan.g_ref, axis=1) / (np.linalg.norm(plan.g, axis=1) * np.linalg.norm(plan.g_ref, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+
+def test_weighing_the_cross_coupling_trades_it_against_tracking(tmp_path):
+    from htc_plan.optimal.planner import plan_optimal
+
+    base, weighed = (plan_optimal(corner(tmp_path, w)) for w in ("", "coupled_weight = 0.1"))
+    assert base.solver.success and weighed.solver.success
+    cc = [vestibular(p).measure("|coupled|") for p in (base, weighed)]
+    assert cc[1].rms < 0.8 * cc[0].rms and cc[1].peak < cc[0].peak
+    err = [np.abs(p.g - p.g_ref).max() for p in (base, weighed)]
+    assert err[1] > err[0]  # it costs tracking
+
+
+def test_a_direction_cone_frees_the_direction_and_keeps_the_magnitude(tmp_path):
+    """COHAM: within a 5° cone the direction of G costs nothing; |G| tracks better, and the
+    misalignment stays within the cone (up to the smooth edge) where the demand is steady."""
+    from htc_plan.optimal.planner import plan_optimal
+
+    base, coned = (plan_optimal(corner(tmp_path, c)) for c in ("", "cone_deg = 5.0"))
+    assert base.solver.success and coned.solver.success
+    mag = [np.abs(np.linalg.norm(p.g, axis=1) - np.linalg.norm(p.g_ref, axis=1)).max() for p in (base, coned)]
+    assert mag[1] < mag[0]
+    assert _angles(coned).max() < 5.5 and _angles(coned).max() > _angles(base).max()
+
+
+def test_a_cabin_limit_on_cross_coupling_holds(tmp_path):
+    """A machine limit on the cross-coupled angular acceleration is a named check of verify, and
+    the optimal plan keeps it (where the plan without it does not)."""
+    from htc_plan.checks.verify import verify
+    from htc_plan.optimal.planner import plan_optimal
+
+    free = plan_optimal(corner(tmp_path))
+    peak = vestibular(free).measure("|coupled|").peak
+    machine = (ROOT / "src" / "htc_plan" / "machines" / "htc-07.toml").read_text()
+    limited = machine.replace("[arm]", f"[cabin]\nmax_cross_coupled_rad_per_s2 = {peak / 2}\n\n[arm]")
+    (tmp_path / "m.toml").write_text(limited)
+    p = corner(tmp_path, machine="m.toml")
+    plan = plan_optimal(p)
+    v = verify(plan, p.machine)
+    assert plan.solver.success and v.ok and v.check("cabin.coupled").binding
+    assert verify(free, p.machine).check("cabin.coupled").violated

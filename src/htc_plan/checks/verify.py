@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.machine import AXES, Machine
-from ..model.plan import Plan, achieved_g
+from ..model.plan import Plan, achieved_g, cabin_motion
 
 BINDING_FRACTION = 0.01  # a limit binds when the plan comes within 1 % of it
 
@@ -137,6 +137,14 @@ def verify(plan: Plan, machine: Machine) -> Verification:
             checks.append(check_range(f"{axis.name}.onset", "g/s", tr, rates[:, i], -r, r))
     mag = np.linalg.norm(g, axis=1)
     checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf, can_bind=False))
+    cab = machine.cabin
+    if cab.max_rate is not None or cab.max_coupled is not None:
+        motion = cabin_motion(plan.joints)
+        for name, key, unit, limit in (("cabin.rate", "omega", "rad/s", cab.max_rate),
+                                       ("cabin.coupled", "coupled", "rad/s²", cab.max_coupled)):
+            if limit is not None:
+                size = np.sqrt(sum(motion[f"{key}_{a}"] ** 2 for a in "xyz"))
+                checks.append(check_range(name, unit, t, size, -limit, limit))
     at_point = achieved_g(plan.joints, machine, plan.point_m) if any(plan.point_m) else g
     return Verification(tuple(checks), tracking_errors(t, at_point, plan.g_ref))
 

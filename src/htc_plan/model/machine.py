@@ -40,6 +40,16 @@ class AxisLimits:
 
 
 @dataclass(frozen=True)
+class CabinLimits:
+    """Optional limits on the cabin's motion as the trainee feels it (head axes): the magnitude
+    of its angular rate (rad/s) and of the cross-coupled part of its angular acceleration
+    (rad/s²); None = no limit (the default: Table 1 has none)."""
+
+    max_rate: float | None = None
+    max_coupled: float | None = None
+
+
+@dataclass(frozen=True)
 class Machine:
     """A three-joint centrifuge (arm, roll ring, pitch cabin) and its limits."""
 
@@ -54,6 +64,7 @@ class Machine:
     gz: AxisLimits
     source: str = ""
     points: tuple[tuple[str, tuple[float, float, float]], ...] = (("head", (0.0, 0.0, 0.0)),)
+    cabin: CabinLimits = CabinLimits()
 
     def point(self, name: str) -> tuple[float, float, float]:
         """A named cabin point's offset from the gimbal centre (m, cabin axes)."""
@@ -98,7 +109,7 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
     path = Path(path)
     file = label or str(path)
     top = Table(file, read_toml(path))
-    top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", "points", *JOINTS, *AXES])
+    top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", "points", "cabin", *JOINTS, *AXES])
     arm_length = top.number("arm_length_m", positive=True, high=1000.0)
     gravity = top.number("gravity_m_per_s2", 9.81, positive=True, high=1000.0)
 
@@ -141,6 +152,10 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
             points[key] = tuple(float(v) for v in pt.numbers(key, 3))
             if max(abs(v) for v in points[key]) > 5.0:
                 raise pt.fail(key, list(points[key]), "a cabin point must lie within 5 m of the gimbal centre")
+    cab = top.table("cabin")
+    cab.check_keys(["max_rate_rad_per_s", "max_cross_coupled_rad_per_s2"])
+    cabin = CabinLimits(*(cab.number(k, positive=True, high=1e3) if cab.has(k) else None
+                          for k in ("max_rate_rad_per_s", "max_cross_coupled_rad_per_s2")))
     return Machine(
         name=top.string("name", Path(path).stem),
         arm_length_m=arm_length,
@@ -153,4 +168,5 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
         gz=axis("gz", 1.0),
         source=file,
         points=tuple(points.items()),  # type: ignore[arg-type]
+        cabin=cabin,
     )

@@ -73,6 +73,9 @@ class PlannerSettings:
     max_iter: int = 500
     tol: float = 1e-10
     time_limit_s: float | None = None
+    rate_weight: float = 0.0  # on the head's squared angular rate (g² per (rad/s)²)
+    coupled_weight: float = 0.0  # on the squared cross-coupled angular acceleration (g² per (rad/s²)²)
+    cone_deg: float = 0.0  # G may point this far off the demanded direction at no cost (COHAM)
 
     def __post_init__(self) -> None:
         for name, kind in _ENUMS.items():  # the same spellings in TOML, on the command line and in JSON
@@ -168,7 +171,8 @@ def _read_demand(table: Table, path: Path) -> Demand:
 
 def _read_settings(table: Table, rate_hz: float) -> PlannerSettings:
     table.check_keys(["method", "arm_offset", "control_dt_s", "weights", "regularisation",
-                      "solver", "warm_start", "max_iter", "tol", "time_limit_s"])
+                      "solver", "warm_start", "max_iter", "tol", "time_limit_s", "rate_weight",
+                      "coupled_weight", "cone_deg"])
     d = PlannerSettings()
     control_dt = table.number("control_dt_s", d.control_dt_s, positive=True, low=1.0 / rate_hz, high=10.0)
     weights = table.numbers("weights", 3, d.weights, nonnegative=True)
@@ -186,4 +190,7 @@ def _read_settings(table: Table, rate_hz: float) -> PlannerSettings:
         max_iter=table.integer("max_iter", d.max_iter, low=1, high=100_000),
         tol=table.number("tol", d.tol, positive=True, high=1.0),
         time_limit_s=limit,
+        rate_weight=table.number("rate_weight", d.rate_weight, nonnegative=True, high=1e6),
+        coupled_weight=table.number("coupled_weight", d.coupled_weight, nonnegative=True, high=1e6),
+        cone_deg=table.number("cone_deg", d.cone_deg, nonnegative=True, high=45.0),
     )

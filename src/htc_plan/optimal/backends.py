@@ -26,7 +26,7 @@ from ..model.machine import Machine
 from ..model.problem import Solver
 from . import ipm, shooting, spline
 from .assembly import WindowNLP, window_nlp
-from .declaration import NX, Terms, bounds, control_scale, state_scale
+from .declaration import DEFAULT_FEATURES, NX, Features, Terms, bounds, control_scale, declared, features, state_scale
 from .grid import Grid
 from .status import SolverStatus
 
@@ -42,6 +42,7 @@ class Task:
     deadline: float = math.inf
     on_iteration: Callable[[int, float], None] | None = None
     on_log: Callable[[str], None] | None = None
+    features: Features = DEFAULT_FEATURES  # which optional terms and rows the problem declares
 
 
 @dataclass(frozen=True)
@@ -156,7 +157,7 @@ class Shooting:
         n = grid.n
         nlp = shooting.build(m, n, grid.h, terms, str(o.solver))
         structure = {"N": n, "nx": [NX] * (n + 1), "nu": [shooting.NU] * n + [0],
-                     "ng": [shooting.ROWS] * n + [0]}
+                     "ng": [declared(features(m, terms)).rows] * n + [0]}
         self.nlpsol = _Nlpsol(nlp, o.solver, o, structure)
         self.xs, self.us = state_scale(m), control_scale(m)
         self.n_vars, self.n_cons = self.nlpsol.n_vars, self.nlpsol.n_cons
@@ -166,7 +167,7 @@ class Shooting:
         w0 = shooting.pack(x, u, self.xs, self.us)
         lbx, ubx = np.full(len(w0), -np.inf), np.full(len(w0), np.inf)
         lbx[:NX] = ubx[:NX] = w0[:NX] = task.x0 / self.xs
-        lo, hi = bounds(task.k, factors)
+        lo, hi = bounds(task.k, factors, f=task.features)
         gap = np.zeros(NX)
         lbg, ubg = np.tile(np.concatenate([gap, lo]), n), np.tile(np.concatenate([gap, hi]), n)
         w, f, status, iters, secs = self.nlpsol(task, w0, lbx, ubx, lbg, ubg)
@@ -180,7 +181,7 @@ class Banded:
     def __init__(self, m: Machine, grid: Grid, terms: Terms, o: Options) -> None:
         self.m, self.grid, self.terms, self.options = m, grid, terms, o
         self.fns = spline.stage_functions(m, grid.n, grid.h, terms)
-        self.n_vars, self.n_cons = spline.NB * grid.n, spline.ROWS * grid.n
+        self.n_vars, self.n_cons = spline.NB * grid.n, declared(features(m, terms)).rows * grid.n
 
     def solve(self, task: Task, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> Solution:
         start_x = x.copy()
@@ -189,7 +190,7 @@ class Banded:
         return self.solve_from(task, c0.ravel(), factors)
 
     def solve_from(self, task: Task, y0: np.ndarray, factors: Mapping[str, float]) -> Solution:
-        lo, hi = (np.tile(b, (task.grid.n, 1)) for b in bounds(task.k, factors))
+        lo, hi = (np.tile(b, (task.grid.n, 1)) for b in bounds(task.k, factors, f=task.features))
         start = time.perf_counter()
         res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
                         tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
@@ -203,7 +204,7 @@ class Banded:
         lbx, ubx = np.full(len(y), -np.inf), np.full(len(y), np.inf)
         fixed = spline.STRUCTURE.fixed
         lbx[:fixed] = ubx[:fixed] = y[:fixed]
-        lo, hi = bounds(task.k, factors)
+        lo, hi = bounds(task.k, factors, f=task.features)
         w, f, status, iters, secs = nlpsol(task, y, lbx, ubx, np.tile(lo, task.grid.n), np.tile(hi, task.grid.n))
         return replace(self._solution(w, f, status, iters, secs), detail=nlpsol.detail)
 

@@ -24,12 +24,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from functools import lru_cache
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..model.kinematics import body_g, cabin_g, cabin_g_rate
+from ..model.kinematics import body_g, cabin_g, cabin_g_rate, cabin_rate, cross_coupled
 from ..model.machine import AXES, Machine
 
 NX, NU = 8, 3  # states and controls of one interval
@@ -48,6 +49,9 @@ class Terms:
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     regularisation: float = 1e-4
     point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate_weight: float = 0.0  # on the head's squared angular rate |ω|² (g² per (rad/s)²)
+    coupled_weight: float = 0.0  # on the squared cross-coupled angular acceleration (g² per (rad/s²)²)
+    cone_deg: float = 0.0  # a misalignment of G within this cone costs nothing (|G| still tracked)
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,11 @@ class Data:
     x_scale: Any  # (8,) physical state = scale × scaled state
     u_scale: Any  # (3,)
     point: Any  # (3,) the cabin point the demand is for (m)
+    rate_weight: Any
+    coupled_weight: Any
+    cone_chord2: Any  # 2·(1 − cos cone): the squared chord of the cone's half-angle
+    max_rate: Any  # rad/s (inf: no limit)
+    max_coupled: Any  # rad/s²
 
 
 SIZES = {"weights": 3, "onset": 3, "g_low": 3, "g_high": 3, "roll_range": 2, "pitch_range": 2,
@@ -133,7 +142,10 @@ def data(m: Machine, h: float, terms: Terms) -> np.ndarray:
         pitch_acceleration=m.pitch.max_acceleration, arm_jerk=_jerk_scale(m.arm, jerk_bound(m)),
         roll_jerk=_jerk_scale(m.roll, np.inf), pitch_jerk=_jerk_scale(m.pitch, np.inf),
         roll_range=_range(m.roll), pitch_range=_range(m.pitch), x_scale=state_scale(m), u_scale=control_scale(m),
-        point=terms.point_m))
+        point=terms.point_m, rate_weight=terms.rate_weight, coupled_weight=terms.coupled_weight,
+        cone_chord2=2 * (1 - np.cos(np.radians(terms.cone_deg))),
+        max_rate=m.cabin.max_rate if m.cabin.max_rate is not None else np.inf,
+        max_coupled=m.cabin.max_coupled if m.cabin.max_coupled is not None else np.inf))
 
 
 @dataclass(frozen=True)
@@ -182,23 +194,72 @@ def point_g_of(x: Any, c: Data) -> Any:
                               c.gravity_m_per_s2))
 
 
+CONE_SOFTNESS = 0.1  # the cone's edge is smoothed over this share of its own measure v
+
+
+def tracking_error(g: Any, ref: Any, c: Data) -> Any:
+    """The squared error of G against its demand (g²) with a direction tolerance (COHAM: a small
+    misalignment that the trainee still perceives as coherent). The error splits exactly as
+    |G − ref|² = (|G| − |ref|)² + |G|·|ref|·u, u = 2·(1 − cos β), β the angle between them; the
+    direction part counts only beyond the cone (u > v, v the cone's u), through a smooth hinge
+    h(x) = (x + sqrt(x² + ε²))/2, ε = CONE_SOFTNESS·v, so that Newton's method sees no kink:
+    (|G| − |ref|)² + |G|·|ref|·h(u − v), weighted by the mean of the axis weights."""
+    ng, nr = ca.norm_2(g), ca.norm_2(ref)
+    u = 2 - 2 * ca.dot(g, ref) / (ng * ca.fmax(nr, 1e-9))
+    eps = CONE_SOFTNESS * c.cone_chord2
+    hinge = (u - c.cone_chord2 + ca.sqrt((u - c.cone_chord2) ** 2 + eps**2)) / 2
+    return ca.sum1(c.weights) / 3 * ((ng - nr) ** 2 + ng * nr * hinge)
+
+
+def motion_of(x: Any) -> tuple[Any, Any]:
+    """The cabin's angular rate ω and the cross-coupled part of its angular acceleration at x."""
+    omega = ca.vertcat(*cabin_rate(x[0], x[2], x[3], x[5], x[6]))
+    return omega, ca.vertcat(*cross_coupled(x[0], x[2], x[3], x[5], x[6]))
+
+
 def onset_of(x: Any, u: Any, c: Data) -> tuple[Any, Any, Any]:
     """The onset rates (g/s) at state x under jerks u."""
     return cabin_g_rate(x[0], x[1], u[0], x[2], x[3], x[5], x[6], c.arm_length_m, c.gravity_m_per_s2)
 
 
-def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data) -> Stage:
+@dataclass(frozen=True)
+class Features:
+    """Which optional parts a problem declares: terms that cost nothing when their weight is zero
+    are left out, so that the default problem stays as small (and fast) as it was."""
+
+    motion_costs: bool = False  # the head-rate and cross-coupling cost terms
+    cabin_limits: bool = False  # the limit rows on the cabin's angular rate and cross-coupling
+    cone: bool = False  # the direction tolerance of the tracking error
+    offset: bool = False  # the demand is for a cabin point away from the gimbal centre
+
+
+DEFAULT_FEATURES = Features()
+
+
+def features(m: Machine, terms: Terms) -> Features:
+    return Features(terms.rate_weight > 0 or terms.coupled_weight > 0,
+                    m.cabin.max_rate is not None or m.cabin.max_coupled is not None, terms.cone_deg > 0,
+                    any(terms.point_m))
+
+
+def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data, f: Features = DEFAULT_FEATURES) -> Stage:
     """The interval's cost terms and limit rows from its start and end states and its jerks
     (physical units), its parameters p (NPAR: G_ref at start, midpoint, end) and the data c."""
     xm = ca.vertcat(*integrate(x0, u, c.h / 2))  # the state at the interval's midpoint, exactly
-    e0, em, e1 = point_g_of(x0, c) - p[0:3], point_g_of(xm, c) - p[3:6], point_g_of(x1, c) - p[6:9]
+
+    def simpson(term: Any) -> Any:  # the interval's time integral of term(state, G_ref), Simpson's rule
+        return c.h / 6 * (term(x0, p[0:3]) + 4 * term(xm, p[3:6]) + term(x1, p[6:9]))
+
+    def error(x: Any, ref: Any) -> Any:
+        g = point_g_of(x, c) if f.offset else cabin_g_of(x, c)
+        return tracking_error(g, ref, c) if f.cone else ca.dot(c.weights, (g - ref) ** 2)
+
     g1 = cabin_g_of(x1, c)
     v = u / c.u_scale
-    costs = {
-        "tracking": c.h / 6 * (ca.dot(c.weights, e0 * e0) + 4 * ca.dot(c.weights, em * em)
-                               + ca.dot(c.weights, e1 * e1)),  # g²·s, Simpson's rule
-        "regularisation": c.reg * c.h * ca.dot(v, v),
-    }
+    costs = {"tracking": simpson(error), "regularisation": c.reg * c.h * ca.dot(v, v)}  # g²·s
+    if f.motion_costs:
+        costs["head rate"] = c.rate_weight * simpson(lambda x, ref: ca.sumsqr(motion_of(x)[0]))
+        costs["cross-coupling"] = c.coupled_weight * simpson(lambda x, ref: ca.sumsqr(motion_of(x)[1]))
     onsets = [onset_of(x, u, c) for x in (x0, xm, x1)]
     rows = (
         *(Row(f"{a}.onset", rate[i], -c.onset[i], c.onset[i], c.onset[i])
@@ -214,6 +275,10 @@ def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data) -> Stage:
         Row("roll.jerk", u[1], -c.roll_jerk, c.roll_jerk, c.u_scale[1]),
         Row("pitch.jerk", u[2], -c.pitch_jerk, c.pitch_jerk, c.u_scale[2]),
     )
+    if f.cabin_limits:  # |ω|² <= limit², at the midpoint and the end
+        motion = [motion_of(x) for x in (xm, x1)]
+        rows += (*(Row("cabin.rate", ca.sumsqr(w), -np.inf, c.max_rate**2) for w, _ in motion),
+                 *(Row("cabin.coupled", ca.sumsqr(a), -np.inf, c.max_coupled**2) for _, a in motion))
     return Stage(costs, rows)
 
 
@@ -222,34 +287,53 @@ def scaled_rows(s: Stage) -> Any:
     return ca.vertcat(*(r.expr / r.scale for r in s.rows))
 
 
-def _symbolic() -> tuple[Stage, ca.SX]:
+@dataclass(frozen=True)
+class Declared:
+    """The declared problem of one set of features, as numeric functions of the data k."""
+
+    row_names: tuple[str, ...]
+    cost_names: tuple[str, ...]
+    bounds: ca.Function  # k -> scaled (low, high) of every row
+    scales: ca.Function  # k -> each row's scale
+    costs: ca.Function  # (x0, u, x1, p, k) -> each cost term
+
+    @property
+    def rows(self) -> int:
+        return len(self.row_names)
+
+
+@lru_cache(maxsize=8)
+def declared(f: Features = DEFAULT_FEATURES) -> Declared:
     k = ca.SX.sym("k", NDATA)
     x0, x1, u, p = ca.SX.sym("x0", NX), ca.SX.sym("x1", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NPAR)
-    return stage(x0, u, x1, p, unpack(k)), k
+    s = stage(x0, u, x1, p, unpack(k), f)
+    return Declared(
+        tuple(r.name for r in s.rows), tuple(s.costs),
+        ca.Function("bounds", [k], [ca.vertcat(*(r.low / r.scale for r in s.rows)),
+                                    ca.vertcat(*(r.high / r.scale for r in s.rows))]),
+        ca.Function("scales", [k], [ca.vertcat(*(r.scale for r in s.rows))]),
+        ca.Function("costs", [x0, u, x1, p, k], [ca.vertcat(*s.costs.values())]))
 
 
-_TEMPLATE, _K = _symbolic()
-ROW_NAMES: tuple[str, ...] = tuple(r.name for r in _TEMPLATE.rows)
+ROW_NAMES: tuple[str, ...] = declared().row_names  # of the default problem
 ROWS = len(ROW_NAMES)
-COST_TERMS: tuple[str, ...] = tuple(_TEMPLATE.costs)
-_BOUNDS = ca.Function("bounds", [_K], [ca.vertcat(*(r.low / r.scale for r in _TEMPLATE.rows)),
-                                       ca.vertcat(*(r.high / r.scale for r in _TEMPLATE.rows))])
-_SCALES = ca.Function("scales", [_K], [ca.vertcat(*(r.scale for r in _TEMPLATE.rows))])
+LIMIT_NAMES = frozenset(declared(Features(cabin_limits=True)).row_names)  # every limit a row can carry
 
 
-def bounds(k: np.ndarray, factors: Mapping[str, float] | None = None, margin: float = MARGIN
-           ) -> tuple[np.ndarray, np.ndarray]:
+def bounds(k: np.ndarray, factors: Mapping[str, float] | None = None, margin: float = MARGIN,
+           f: Features = DEFAULT_FEATURES) -> tuple[np.ndarray, np.ndarray]:
     """Scaled low and high of every row for the data k, each limit multiplied by its factor
     (by name; 1 for a limit not named) and by margin."""
-    lo, hi = (np.asarray(b, dtype=float).ravel() for b in _BOUNDS(k))
-    f = np.array([(factors or {}).get(name, 1.0) for name in ROW_NAMES]) * margin
-    return lo * f, hi * f
+    d = declared(f)
+    lo, hi = (np.asarray(b, dtype=float).ravel() for b in d.bounds(k))
+    scale = np.array([(factors or {}).get(name, 1.0) for name in d.row_names]) * margin
+    return lo * scale, hi * scale
 
 
 def limits(m: Machine) -> dict[str, tuple[float, float]]:
     """Each declared limit's physical (low, high) for machine m, by name."""
     k = data(m, 1.0, Terms())
-    scale = np.asarray(_SCALES(k), dtype=float).ravel()
+    scale = np.asarray(declared().scales(k), dtype=float).ravel()
     lo, hi = bounds(k, margin=1.0)
     pairs = zip(ROW_NAMES, lo * scale, hi * scale, strict=True)
     return {name: (float(a), float(b)) for name, a, b in pairs}  # onset rows twice, same bounds
@@ -259,24 +343,16 @@ def tightened(factors: Mapping[str, float], broken: Mapping[str, float]) -> dict
     """Factors with each broken limit shrunk by its ratio of bound to peak (broken: name -> ratio)."""
     out = dict(factors)
     for name, ratio in broken.items():
-        if name in ROW_NAMES:
+        if name in LIMIT_NAMES:
             out[name] = out.get(name, 1.0) * min(0.995, 0.995 * ratio)
     return out
 
 
-def _cost_function() -> ca.Function:
-    x0, x1, u, p = ca.SX.sym("x0", NX), ca.SX.sym("x1", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NPAR)
-    k = ca.SX.sym("k", NDATA)
-    s = stage(x0, u, x1, p, unpack(k))
-    return ca.Function("costs", [x0, u, x1, p, k], [ca.vertcat(*s.costs.values())])
-
-
-_COSTS = _cost_function()
-
-
-def cost_terms(x: np.ndarray, u: np.ndarray, par: np.ndarray, k: np.ndarray) -> dict[str, float]:
+def cost_terms(x: np.ndarray, u: np.ndarray, par: np.ndarray, k: np.ndarray, f: Features = DEFAULT_FEATURES
+               ) -> dict[str, float]:
     """Each named cost term summed over the grid, for node states x (N+1, NX), controls u (N, NU)
     and stage parameters par (N, NPAR): the objective every solver minimises, for comparing plans."""
     n = len(u)
-    values = np.asarray(_COSTS.map(n)(x[:-1].T, u.T, x[1:].T, par.T, np.tile(k[:, None], (1, n))))
-    return dict(zip(COST_TERMS, values.sum(axis=1).tolist(), strict=True))
+    d = declared(f)
+    values = np.asarray(d.costs.map(n)(x[:-1].T, u.T, x[1:].T, par.T, np.tile(k[:, None], (1, n))))
+    return dict(zip(d.cost_names, values.sum(axis=1).tolist(), strict=True))

@@ -375,7 +375,8 @@ def _restore(fns: WindowFunctions, lay: _Layout, par: np.ndarray, pt: _Point, mu
             active = (v != 0).astype(float)
             grad = lay.scatter(np.einsum("kri,kr->ki", ev.jac, v))[lay.n_fixed:]
             if float(np.abs(grad).max(initial=0.0)) <= STATIONARY * float(np.abs(v).max()):
-                return SolverStatus.INFEASIBLE
+                broken = float(np.abs(_violation(lay, d)).max(initial=0.0))  # beyond the true bounds
+                return SolverStatus.INFEASIBLE if broken > INFEASIBLE else SolverStatus.LINE_SEARCH_FAILED
             blocks = np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * active[:, :, None])
             ab = _free_band(_banded(lay.n_full, blocks, lay.block), lay.n_fixed)
             ab[-1] += RESTORE_DELTA * max(1.0, float(ab[-1].max(initial=0.0)))

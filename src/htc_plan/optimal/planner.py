@@ -20,7 +20,7 @@ from ..model.plan import Plan, SolverReport, make_plan
 from ..model.problem import Problem, WarmStart
 from ..planners.base import Hooks
 from .backends import Banded, Options, Solution, Task, backend
-from .declaration import Terms, cost_terms, data, tightened
+from .declaration import Terms, cost_terms, data, features, tightened
 from .grid import Grid, control_grid, dense, rollout, stage_parameters
 from .status import SolverStatus
 from .warmstart import guess_from_plan, initial_state, named_guess
@@ -37,13 +37,15 @@ NEAR_REST_G = 1.05  # below this |G| the arm is near rest, where it tracks slowl
 def terms_of(problem: Problem) -> Terms:
     """The objective terms a problem asks for."""
     s = problem.settings
-    return Terms(tuple(s.weights), s.regularisation, tuple(problem.point_m))  # type: ignore[arg-type]
+    return Terms(tuple(s.weights), s.regularisation, tuple(problem.point_m),  # type: ignore[arg-type]
+                 s.rate_weight, s.coupled_weight, s.cone_deg)
 
 
 def objective(problem: Problem, grid: Grid, x: np.ndarray, u: np.ndarray) -> float:
     """The declared objective at node states x and controls u (physical units), for comparing plans."""
-    k = data(problem.machine, grid.h, terms_of(problem))
-    return sum(cost_terms(x, u, stage_parameters(problem, grid), k).values())
+    terms = terms_of(problem)
+    k = data(problem.machine, grid.h, terms)
+    return sum(cost_terms(x, u, stage_parameters(problem, grid), k, features(problem.machine, terms)).values())
 
 
 def _settled_error(plan: Plan, settle_s: float = 2.0) -> float:
@@ -139,7 +141,7 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     k = data(m, grid.h, terms)
     deadline = total + s.time_limit_s if s.time_limit_s else math.inf
     task = Task(grid, k, stage_parameters(problem, grid), initial_state(problem), deadline,
-                hooks.on_iteration, hooks.on_log)
+                hooks.on_iteration, hooks.on_log, features(m, terms))
     t_out = problem.demand.grid(problem.rate_hz)
     run = _Run(problem, grid, task, t_out, problem.demand.sample(t_out), solver)
     if warm_start is not None:

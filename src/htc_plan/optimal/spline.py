@@ -27,14 +27,16 @@ import numpy as np
 from ..model.machine import Machine
 from .compiled import compiled
 from .declaration import (
+    DEFAULT_FEATURES,
     NDATA,
     NPAR,
     NX,
     PITCH,
     ROLL,
-    ROWS,
+    Features,
     Terms,
     data,
+    features,
     limits,
     scaled_rows,
     stage,
@@ -127,27 +129,27 @@ def stage_functions(m: Machine, n: int, h: float, terms: Terms
     code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise. The
     machine, grid step, weights and regularisation enter as data (declaration.data), so one
     compiled library serves every problem."""
-    full, trial = stage_casadi()
+    full, trial = stage_casadi(features(m, terms))
     k = data(m, h, terms)
     return StageFunctions(Buffered(compiled(full), n, [k]), Buffered(compiled(trial), n, [k]))
 
 
-def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX) -> tuple[ca.SX, ca.SX]:
+def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX, f: Features) -> tuple[ca.SX, ca.SX]:
     """The declared cost and scaled limit rows of one interval from its 9 scaled coefficients."""
     c = unpack(k)
     cs = ca.vertcat(c.x_scale[0], c.x_scale[2], c.x_scale[5])
     x0, x1, u = _window_states(z * ca.repmat(cs, KNOTS, 1), c.h)
-    s = stage(x0, u, x1, p, c)
+    s = stage(x0, u, x1, p, c, f)
     return s.cost, scaled_rows(s)
 
 
-def stage_casadi() -> tuple[ca.Function, ca.Function]:
+def stage_casadi(f: Features = DEFAULT_FEATURES) -> tuple[ca.Function, ca.Function]:
     """full(z, p, y, k) and trial(z, p, k) of one interval as casadi SX functions, k = declaration.data()."""
     k = ca.SX.sym("k", NDATA)
     z = ca.SX.sym("z", WINDOW)
     p = ca.SX.sym("p", NPAR)
-    cost, rows = _stage_terms(z, p, k)
-    y = ca.SX.sym("y", ROWS)
+    cost, rows = _stage_terms(z, p, k, f)
+    y = ca.SX.sym("y", rows.shape[0])
     jac = ca.jacobian(rows, z)
     hess = ca.hessian(cost + ca.dot(y, rows), z)[0]
     full = ca.Function("stage_full", [z, p, y, k], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
@@ -160,7 +162,7 @@ def stage_function(m: Machine, h: float, terms: Terms) -> ca.Function:
     """stage(z, p) -> (cost, rows) of one interval with this problem's data, for a casadi NLP
     of the spline form (assembly.window_nlp): what IPOPT solves when the banded method stops."""
     z, p = ca.SX.sym("z", WINDOW), ca.SX.sym("p", NPAR)
-    cost, rows = _stage_terms(z, p, ca.SX(ca.DM(data(m, h, terms))))
+    cost, rows = _stage_terms(z, p, ca.SX(ca.DM(data(m, h, terms))), features(m, terms))
     return ca.Function("spline_stage", [z, p], [cost, rows])
 
 
