@@ -155,3 +155,17 @@ def test_a_cabin_limit_on_cross_coupling_holds(tmp_path):
     v = verify(plan, p.machine)
     assert plan.solver.success and v.ok and v.check("cabin.coupled").binding
     assert verify(free, p.machine).check("cabin.coupled").violated
+
+
+def test_compare_shows_a_setting_side_by_side(tmp_path, capsys):
+    path = tmp_path / "c.toml"
+    path.write_text(CORNER.format(planner=""))
+    out = tmp_path / "out"
+    assert main(["compare", str(path), "--vs", "coupled_weight=0.1", "--out", str(out)]) in (0, 1)
+    table = capsys.readouterr().out
+    assert "optimal coupled_weight=0.1" in table and "coupled peak" in table
+    rows = json.loads((out / "compare.json").read_text())["rows"]
+    assert [r["method"] for r in rows][-1] == "optimal coupled_weight=0.1"
+    assert rows[-1]["coupled_peak"] < rows[2]["coupled_peak"]
+    assert (out / "optimal_coupled_weight=0.1" / "plan.csv").exists()
+    assert main(["compare", str(path), "--vs", "speed=3"]) == 2

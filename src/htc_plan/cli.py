@@ -86,6 +86,9 @@ def _parser() -> argparse.ArgumentParser:
     cp = sub.add_parser("compare", help="run every planner on a problem and tabulate them side by side")
     cp.add_argument("file", help="problem .toml or demand .csv")
     cp.add_argument("--out", type=Path, help="folder for each plan and compare.json")
+    cp.add_argument("--vs", action="append", default=[], metavar="KEY=VALUE",
+                    help="also the optimal plan with this planner setting changed (repeatable), "
+                         "e.g. coupled_weight=0.1")
     _add_planner_options(cp)
     rp = sub.add_parser("report", help="plan and write figures and a self-contained report.html")
     rp.add_argument("file", help="problem .toml or demand .csv")
@@ -267,13 +270,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.out is not None:
         _check_writable(args.out)
     findings = diagnose(problem)
+    variants = {f"optimal {text}": _varied(problem, text) for text in args.vs}
     with Progress(args.quiet or args.verbose) as progress:
         outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in _methods()}
+        for label, varied in variants.items():
+            outcomes[label] = run_planner(varied, "optimal", findings, args.verbose, progress)
     rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
     if args.out is not None:
         for m, o in outcomes.items():
-            (args.out / m).mkdir(exist_ok=True)
-            _write_outputs(args.out / m, o.plan, o.info, True, problem.machine)
+            folder = args.out / m.replace(" ", "_")
+            folder.mkdir(exist_ok=True)
+            _write_outputs(folder, o.plan, o.info, True, problem.machine)
         table = {"problem": problem.source, "rows": rows, "findings": [f.as_dict() for f in findings]}
         text = json.dumps(jsonable(table), indent=2, allow_nan=False)
         write_atomic(args.out / "compare.json", text + "\n")
@@ -310,6 +317,25 @@ def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"
     _print(f"violated: {bad}\nbinding: {binding}")
+
+
+VARIABLE_SETTINGS = ("coupled_weight", "rate_weight", "cone_deg", "regularisation", "control_dt_s")
+
+
+def _varied(problem: Problem, text: str) -> Problem:
+    """The problem with one numeric planner setting changed, from KEY=VALUE (validated)."""
+    key, _, value = text.partition("=")
+    key = key.strip()
+    if key not in VARIABLE_SETTINGS:
+        raise ProblemError("command line", "--vs", text, f"the key must be one of {', '.join(VARIABLE_SETTINGS)}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise ProblemError("command line", "--vs", text, "the value must be a number") from None
+    if not (math.isfinite(number) and number >= 0) or (key == "control_dt_s" and number < problem.dt):
+        raise ProblemError("command line", "--vs", text, "the value must be a finite number >= 0 "
+                           "(control_dt_s at least the output step)")
+    return problem.with_settings(**{key: number})
 
 
 def _check_writable(out: Path) -> None:

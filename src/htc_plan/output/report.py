@@ -129,6 +129,7 @@ def compare_row(method: str, result: Outcome, run_time_s: float) -> dict[str, ob
         "violated": [c.name for c in v.violated],
         "binding": [c.name for c in v.binding],
         "solver_success": result.solver_ok,
+        "coupled_peak": vestibular(result.plan).measure("|coupled|").peak,
         "run_time_s": run_time_s,
     }
 
@@ -136,11 +137,11 @@ def compare_row(method: str, result: Outcome, run_time_s: float) -> dict[str, ob
 def compare_table(rows: list[dict[str, object]]) -> str:
     """Tracking RMS/max per axis and |G|, limits violated and binding, run time, per planner."""
     axes = ("gx", "gy", "gz", "|g|")
-    header = ["method", *[f"{a} rms/max g" for a in axes], "violated", "binding", "time s"]
+    header = ["method", *[f"{a} rms/max g" for a in axes], "coupled peak rad/s²", "violated", "binding", "time s"]
     body = []
     for r in rows:
         tr = r["tracking"]
         body.append([str(r["method"]), *[f"{tr[a]['rms']:.3g}/{tr[a]['max']:.3g}" for a in axes],
-                     ", ".join(r["violated"]) or "none", ", ".join(r["binding"]) or "none",
+                     f"{r['coupled_peak']:.3g}", ", ".join(r["violated"]) or "none", ", ".join(r["binding"]) or "none",
                      f"{r['run_time_s']:.3f}"])
     return _table(header, body)
