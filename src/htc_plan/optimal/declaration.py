@@ -205,10 +205,12 @@ def tracking_error(g: Any, ref: Any, c: Data) -> Any:
     h(x) = (x + sqrt(x² + ε²))/2, ε = CONE_SOFTNESS·v, so that Newton's method sees no kink:
     (|G| − |ref|)² + |G|·|ref|·h(u − v), weighted by the mean of the axis weights."""
     ng, nr = ca.norm_2(g), ca.norm_2(ref)
-    u = 2 - 2 * ca.dot(g, ref) / (ng * ca.fmax(nr, 1e-9))
-    eps = CONE_SOFTNESS * c.cone_chord2
-    hinge = (u - c.cone_chord2 + ca.sqrt((u - c.cone_chord2) ** 2 + eps**2)) / 2
-    return ca.sum1(c.weights) / 3 * ((ng - nr) ** 2 + ng * nr * hinge)
+    # written without dividing by |G|·|ref|, so that a demand of 0 g (no direction) stays smooth:
+    # |G|·|ref|·h(u − v) = (X + sqrt(X² + (ε·|G|·|ref|)²))/2, X = |G|·|ref|·(u − v)
+    gr = ng * nr
+    excess = 2 * (gr - ca.dot(g, ref)) - gr * c.cone_chord2
+    eps = CONE_SOFTNESS * c.cone_chord2 * gr
+    return ca.sum1(c.weights) / 3 * ((ng - nr) ** 2 + (excess + ca.sqrt(excess**2 + eps**2 + 1e-16)) / 2)
 
 
 def motion_of(x: Any) -> tuple[Any, Any]:
