@@ -161,7 +161,7 @@ def test_compare_shows_a_setting_side_by_side(tmp_path, capsys):
     path = tmp_path / "c.toml"
     path.write_text(CORNER.format(planner=""))
     out = tmp_path / "out"
-    assert main(["compare", str(path), "--vs", "coupled_weight=0.1", "--out", str(out)]) in (0, 1)
+    assert main(["compare", str(path), "--vs", "coupled_weight=0.1", "--out", str(out)]) == 0
     table = capsys.readouterr().out
     assert "optimal coupled_weight=0.1" in table and "coupled peak" in table
     rows = json.loads((out / "compare.json").read_text())["rows"]
@@ -169,3 +169,28 @@ def test_compare_shows_a_setting_side_by_side(tmp_path, capsys):
     assert rows[-1]["coupled_peak"] < rows[2]["coupled_peak"]
     assert (out / "optimal_coupled_weight=0.1" / "plan.csv").exists()
     assert main(["compare", str(path), "--vs", "speed=3"]) == 2
+    assert main(["compare", str(path), "--vs", "cone_deg=90"]) == 2  # beyond what a problem file allows
+
+
+def test_weighing_the_head_rate_lowers_it(tmp_path):
+    from htc_plan.optimal.planner import plan_optimal
+
+    base, weighed = (plan_optimal(corner(tmp_path, w)) for w in ("", "rate_weight = 1.0"))
+    assert weighed.solver.success
+    rates = [vestibular(p).measure("|omega|") for p in (base, weighed)]
+    assert rates[1].rms < rates[0].rms
+
+
+def test_a_cabin_rate_limit_holds(tmp_path):
+    from htc_plan.checks.verify import verify
+    from htc_plan.optimal.planner import plan_optimal
+
+    free = plan_optimal(corner(tmp_path))
+    peak = vestibular(free).measure("|omega|").peak
+    machine = (ROOT / "src" / "htc_plan" / "machines" / "htc-07.toml").read_text()
+    (tmp_path / "m.toml").write_text(machine.replace("[arm]", f"[cabin]\nmax_rate_rad_per_s = {0.97 * peak}\n\n[arm]"))
+    p = corner(tmp_path, machine="m.toml")
+    plan = plan_optimal(p)
+    v = verify(plan, p.machine)
+    assert plan.solver.success and v.ok and v.check("cabin.rate").binding
+    assert verify(free, p.machine).check("cabin.rate").violated

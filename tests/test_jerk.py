@@ -19,14 +19,12 @@ M = default_machine()
 def test_htc07_jerk_limits_and_their_checks():
     """The machine file's jerk limits (our choice, reasoned in htc-07.toml) are named checks of verify."""
     assert (M.arm.max_jerk, M.roll.max_jerk, M.pitch.max_jerk) == (20.0, 80.0, 80.0)
-    t = np.linspace(0, 2, 401)
     p = Problem("t", M, Demand(np.array([0.0, 2.0]), np.tile([0.0, 0.0, 1.4], (2, 1))))
     plan = plan_optimal(p)
     names = {c.name: c for c in verify(plan, M).checks}
     for joint in ("arm", "roll", "pitch"):
         c = names[f"{joint}.jerk"]
         assert c.unit == "rad/s³" and c.high == getattr(M, joint).max_jerk and not c.violated
-    assert len(t) == 401
 
 
 def test_a_joint_without_a_jerk_limit_is_unlimited(tmp_path):
@@ -128,11 +126,22 @@ def test_random_demands_plan_smooth_and_keep_the_jerk_limits(seed):
         assert np.abs(np.diff(plan.column(col)) / dt).max() <= lim * (1 + 1e-6)
 
 
+def _ruckig_rise(a_max: float, j_max: float, distance: float) -> float:
+    """10 % to 90 % rise time of ruckig's time-optimal rest-to-rest motion under the limits."""
+    otg, inp, traj = Ruckig(1), InputParameter(1), Trajectory(1)
+    inp.current_position, inp.target_position = [0.0], [distance]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1e3], [a_max], [j_max]
+    assert otg.calculate(inp, traj) == Result.Working
+    ts = np.linspace(0, traj.duration, 4001)
+    pos = np.array([traj.at_time(t)[0][0] for t in ts])
+    return float(ts[np.argmax(pos >= 0.9 * distance)] - ts[np.argmax(pos >= 0.1 * distance)])
+
+
 def test_a_step_in_direction_takes_pitch_the_time_its_limits_allow():
     """A step of G's direction at constant |G| (2 g from along the body to 30° towards the chest)
-    is a pure pitch rotation by 30°. The optimal plan makes it under the acceleration and jerk
-    limits, using both (binding), and no faster than ruckig's time-optimal rest-to-rest motion
-    under the same limits allows."""
+    is a pure pitch rotation by 30°. The optimal plan makes it using both the acceleration and
+    the jerk limit (binding), with a 10-90 % rise time within 10 % of ruckig's time-optimal
+    motion under the same limits: as fast as the limits allow, and no faster."""
     theta = np.arctan2(1.0, np.sqrt(3))
     t = np.array([0, 2.0, 2.001, 6.0])
     g = np.array([[0, 0, 2.0], [0, 0, 2.0], [1.0, 0, np.sqrt(3)], [1.0, 0, np.sqrt(3)]])
@@ -142,11 +151,8 @@ def test_a_step_in_direction_takes_pitch_the_time_its_limits_allow():
     assert v.check("pitch.jerk").binding and v.check("pitch.acceleration").binding
     th = plan.column("theta")
     assert th[-1] == pytest.approx(theta, abs=1e-6)
-    moving = np.flatnonzero((np.abs(th - th[0]) > 1e-3 * theta) & (np.abs(th - th[-1]) > 1e-3 * theta))
-    duration = plan.t[moving[-1]] - plan.t[moving[0]]
-    # the first and last 0.1 % of the way take at least (6·0.001·θ/j_max)^(1/3) each, from rest
-    ends = 2 * (6 * 1e-3 * theta / M.pitch.max_jerk) ** (1 / 3)
-    assert duration >= _ruckig_time(M.pitch.max_acceleration, M.pitch.max_jerk, theta) - ends
+    rise = plan.t[np.argmax(th >= 0.9 * theta)] - plan.t[np.argmax(th >= 0.1 * theta)]
+    assert rise == pytest.approx(_ruckig_rise(M.pitch.max_acceleration, M.pitch.max_jerk, theta), rel=0.1)
 
 
 def test_the_limited_planner_keeps_the_jerk_limits(verification_problem):

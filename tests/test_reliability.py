@@ -93,6 +93,7 @@ def test_failed_plan_does_not_replace_a_good_one(tmp_path):
     good = digest(tmp_path / "o")
     bad = subprocess.run([*cli, "--method", "optimal", "--max-iter", "1"], capture_output=True, text=True)
     assert bad.returncode == 1 and "kept the earlier successful plan" in bad.stderr
+    assert "Traceback" not in bad.stderr
     assert {k: v for k, v in digest(tmp_path / "o").items() if k in good} == good
     assert (tmp_path / "o" / "summary.failed.json").exists()
     forced = subprocess.run([*cli, "--max-iter", "1", "--force"], capture_output=True)

@@ -319,7 +319,8 @@ def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN
     _print(f"violated: {bad}\nbinding: {binding}")
 
 
-VARIABLE_SETTINGS = ("coupled_weight", "rate_weight", "cone_deg", "regularisation", "control_dt_s")
+VARIABLE_SETTINGS = {"coupled_weight": 1e6, "rate_weight": 1e6, "cone_deg": 45.0, "regularisation": 1.0,
+                     "control_dt_s": 10.0}  # the settings --vs may change, and their largest values (as in a file)
 
 
 def _varied(problem: Problem, text: str) -> Problem:
@@ -332,9 +333,10 @@ def _varied(problem: Problem, text: str) -> Problem:
         number = float(value)
     except ValueError:
         raise ProblemError("command line", "--vs", text, "the value must be a number") from None
-    if not (math.isfinite(number) and number >= 0) or (key == "control_dt_s" and number < problem.dt):
-        raise ProblemError("command line", "--vs", text, "the value must be a finite number >= 0 "
-                           "(control_dt_s at least the output step)")
+    low = problem.dt if key == "control_dt_s" else 0.0
+    if not (math.isfinite(number) and low <= number <= VARIABLE_SETTINGS[key]):
+        rule = f"the value must be from {low:g} to {VARIABLE_SETTINGS[key]:g}"
+        raise ProblemError("command line", "--vs", text, rule)
     return problem.with_settings(**{key: number})
 
 
@@ -351,7 +353,7 @@ def _check_writable(out: Path) -> None:
 def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool, machine: Machine) -> str:
     suffix = write_outputs(out, plan, info, replace_good, machine)
     if suffix:
-        _print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
+        print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
               f"plan{suffix}.csv and summary{suffix}.json (--force replaces it)", file=sys.stderr)
     return suffix
 

@@ -228,7 +228,7 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     # the arm: speed and acceleration under jerk (second order)
     vmax, amax, jmax = lim["arm.speed"], lim["arm.acceleration"], lim["arm.jerk"]
     ref_v, ref_a = np.clip(x[:, 0], -vmax, vmax).tolist(), x[:, 1].tolist()
-    v, a = ref_v[0], min(max(ref_a[0], -amax), amax)
+    v, a = float(x[0, 0]), float(x[0, 1])  # the start as it is: it fixes the first knots
     col = [v - a * h / 2, v + a * h / 2]
     kp, kd = 1.0 / tc**2, 2.0 / tc
     for k in range(n):
@@ -244,7 +244,7 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
         amax, jmax = lim[f"{name}.acceleration"], lim[f"{name}.jerk"]
         pc, rc, ac = chain
         ref_p, ref_r, ref_a = np.clip(x[:, pc], low, high).tolist(), x[:, rc].tolist(), x[:, ac].tolist()
-        p, r, a = ref_p[0], ref_r[0], min(max(ref_a[0], -amax), amax)
+        p, r, a = (float(v) for v in x[0, list(chain)])  # the start as it is
         col = _cubic_triple(np.array([p, r, a]), h).tolist()
         for k in range(n):
             j = ((ref_a[k + 1] - ref_a[k]) / h + k1 * (ref_a[k] - a) + k2 * (ref_r[k] - r)
