@@ -166,9 +166,9 @@ def test_ipopt_continues_on_the_spline_nlp_and_the_handover_is_shown(monkeypatch
         stops.append((args[2].copy(), res.y.copy()))
         return res
 
-    def spy(self, task, y, factors):
+    def spy(self, task, y, factors, max_iter=None):
         starts.append(y.copy())
-        return real_continue(self, task, y, factors)
+        return real_continue(self, task, y, factors, max_iter)
 
     monkeypatch.setattr(ipm, "solve", short_solve)
     monkeypatch.setattr(backends.Banded, "continue_with_ipopt", spy)

@@ -198,9 +198,12 @@ class Banded:
         lost = res.status in (SolverStatus.DIVERGING, SolverStatus.INVALID_NUMBER) or not np.all(np.isfinite(res.y))
         return replace(sol, resume=y0.copy() if lost else sol.y)  # from a diverged point, go on from the start
 
-    def continue_with_ipopt(self, task: Task, y: np.ndarray, factors: Mapping[str, float]) -> Solution:
-        """IPOPT on the same spline NLP from the point where the banded method stopped."""
-        nlpsol = _spline_ipopt(self.m, self.grid.n, self.grid.h, self.terms, self.options)
+    def continue_with_ipopt(self, task: Task, y: np.ndarray, factors: Mapping[str, float],
+                            max_iter: int | None = None) -> Solution:
+        """IPOPT on the same spline NLP from the point where the banded method stopped (within
+        max_iter iterations; default the planner's own limit)."""
+        o = self.options if max_iter is None else replace(self.options, max_iter=max_iter)
+        nlpsol = _spline_ipopt(self.m, self.grid.n, self.grid.h, self.terms, o)
         lbx, ubx = np.full(len(y), -np.inf), np.full(len(y), np.inf)
         fixed = spline.STRUCTURE.fixed
         lbx[:fixed] = ubx[:fixed] = y[:fixed]

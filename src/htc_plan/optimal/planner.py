@@ -31,6 +31,7 @@ TIGHTEN_ROUNDS = 4
 FACTOR_ORDER = ("gx.onset", "gy.onset", "gz.onset", "gx.range", "gy.range", "gz.range", "arm.acceleration",
                 "roll.acceleration", "pitch.acceleration", "arm.speed", "roll.angle", "pitch.angle")
 SETTLED_ERROR_G = 0.02  # an error this large on a settled plateau means a poor local minimum
+MIN_HANDOVER_ITERATIONS = 50  # IPOPT's least budget after the banded method ran out of iterations
 NEAR_REST_G = 1.05  # below this |G| the arm is near rest, where it tracks slowly by geometry
 
 
@@ -110,7 +111,13 @@ class _Run:
         if (isinstance(self.solver, Banded) and not sol.converged and sol.status is not SolverStatus.TIME_LIMIT
                 and sol.resume is not None and time.perf_counter() < self.task.deadline):
             # The banded method has no feasibility restoration: IPOPT goes on from where it stopped.
-            more = self.solver.continue_with_ipopt(self.task, sol.resume, factors)
+            # After the banded method's whole iteration budget IPOPT gets a tenth of it: the
+            # hand-over is for what the banded method cannot do (a step it cannot find), not for
+            # more iterations on a problem that converges slowly for both.
+            limit = self.problem.settings.max_iter
+            budget = (min(limit, max(MIN_HANDOVER_ITERATIONS, limit // 10))
+                      if sol.status is SolverStatus.MAX_ITERATIONS else None)
+            more = self.solver.continue_with_ipopt(self.task, sol.resume, factors, budget)
             self.handovers.append(Handover(sol.status, more.status, more.iterations))
             self.iterations, self.solve_s = self.iterations + more.iterations, self.solve_s + more.solve_s
             sol = replace(more, solve_s=sol.solve_s + more.solve_s)
