@@ -136,7 +136,9 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     warm start); checked on the output grid and re-solved with tightened limits until verify passes.
 
     A poor local minimum shows as an error on settled plateaus of the demand, which a good optimum
-    tracks exactly: then the NLP is solved again from a second guess and the better kept.
+    tracks exactly: then the NLP is solved again from a second guess and the better kept (not
+    where the objective trades tracking for the vestibular load or allows a direction cone: there
+    a plateau error can be the optimum's choice).
     """
     hooks = hooks or Hooks()
     total = time.perf_counter()
@@ -160,7 +162,9 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     factors: dict[str, float] = {}
     tried = [first]
     best = run.attempt(x_guess, u_guess, factors)
-    if (_settled_error(best.plan) > SETTLED_ERROR_G or not best.sol.converged) and time.perf_counter() < deadline:
+    traded = task.features.motion_costs or task.features.cone  # plateau errors may then be the optimum's choice
+    poor = not traded and _settled_error(best.plan) > SETTLED_ERROR_G
+    if (poor or not best.sol.converged) and time.perf_counter() < deadline:
         second = WarmStart.ANALYTIC if first == WarmStart.QUASI_STATIC else WarmStart.QUASI_STATIC
         tried.append(str(second))
         best = min(best, run.attempt(*named_guess(problem, grid, second), factors), key=_Attempt.key)
