@@ -170,3 +170,35 @@ def test_a_closed_pipe_loses_no_plan(tmp_path, verb):
     assert "Traceback" not in (tmp_path / "err.txt").read_text()
     folder = tmp_path / "optimal" if verb == "compare" else tmp_path
     assert (folder / "plan.csv").stat().st_size > 0 and (folder / "summary.json").exists()
+
+
+def test_verify_checks_any_plan_file(tmp_path, capsys):
+    """htc-plan verify: a plan file (here one written with the public columns only, as another
+    program would) against the machine's limits, and against a demand when a problem is given."""
+    out = tmp_path / "o"
+    assert main(["plan", VERIFICATION, "--out", str(out), "--quiet"]) == 0
+    public = tmp_path / "public.csv"
+    lines = (out / "plan.csv").read_text().splitlines()
+    public.write_text("\n".join(",".join(ln.split(",")[: len(CSV_COLUMNS)]) for ln in lines) + "\n")
+    assert main(["verify", str(public)]) == 0
+    assert "violated: none" in capsys.readouterr().out
+    analytic = tmp_path / "a"
+    assert main(["plan", VERIFICATION, "--method", "analytic", "--out", str(analytic), "--quiet"]) == 1
+    assert main(["verify", str(analytic / "plan.csv"), "--problem", VERIFICATION, "--out", str(tmp_path / "v")]) == 1
+    info = json.loads((tmp_path / "v" / "summary.json").read_text())
+    assert "pitch.acceleration" in info["violated"] and info["exit_code"] == 1
+
+
+@pytest.mark.parametrize(("body", "says"), [
+    ("t,a\n1,2\n", "the header must start"),
+    ("HEADER\n0,nan" + ",0" * 15 + "\n0.1" + ",0" * 15 + "\n", "finite numbers"),
+    ("HEADER\n0" + ",0" * 15 + "\n0" + ",0" * 15 + "\n", "times must increase"),
+    ("HEADER\n0,x" + ",0" * 14 + "\n", "must be a number"),
+    ("HEADER\n0" + ",0" * 15 + "\n", "at least two rows"),
+])
+def test_verify_names_what_is_wrong_with_a_plan_file(tmp_path, capsys, body, says):
+    path = tmp_path / "bad.csv"
+    path.write_text(body.replace("HEADER", ",".join(CSV_COLUMNS)))
+    assert main(["verify", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert says in err and str(path) in err and "Traceback" not in err

@@ -15,8 +15,10 @@ import signal
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+
+import numpy as np
 
 import htc_plan as api
 
@@ -25,9 +27,10 @@ from .checks.diagnose import diagnose
 from .checks.outcome import EXIT_INPUT, EXIT_LIMIT, EXIT_OK, Outcome, outcome
 from .checks.verify import Verification, deviations
 from .checks.vestibular import vestibular
+from .model.demand import Demand
 from .model.errors import ProblemError
-from .model.machine import Machine
-from .model.plan import Plan
+from .model.machine import Machine, default_machine, find_machine
+from .model.plan import Plan, achieved_g, read_plan_csv
 from .model.problem import SOLVERS, WARM_STARTS, Method, Problem
 from .output.files import jsonable, write_atomic, write_outputs
 from .output.progress import Progress
@@ -90,6 +93,13 @@ def _parser() -> argparse.ArgumentParser:
                     help="also the optimal plan with this planner setting changed (repeatable), "
                          "e.g. coupled_weight=0.1")
     _add_planner_options(cp)
+    vp = sub.add_parser("verify", help="check a plan file against every limit of a machine (and a demand)")
+    vp.add_argument("plan", help="plan .csv: htc-plan's, or another program's with the same public columns")
+    which = vp.add_mutually_exclusive_group()
+    which.add_argument("--problem", help="problem .toml or demand .csv: its machine, and its demand to track")
+    which.add_argument("--machine", help="machine: 'HTC-07' (default) or a machine .toml")
+    vp.add_argument("--out", type=Path, help="folder for summary.json")
+    vp.add_argument("--quiet", action="store_true", help="print nothing but errors")
     rp = sub.add_parser("report", help="plan and write figures and a self-contained report.html")
     rp.add_argument("file", help="problem .toml or demand .csv")
     rp.add_argument("--out", type=Path, required=True, help="folder for report.html, the PNGs and the plan")
@@ -117,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_compare(args)
         if args.verb == "report":
             return cmd_report(args)
+        if args.verb == "verify":
+            return cmd_verify(args)
         return cmd_plan(args)
     except ProblemError as exc:
         print(f"htc-plan: {exc.line()}", file=sys.stderr)
@@ -191,6 +203,32 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
     plan = api.plan(problem, method, hooks)
     result = outcome(plan, problem.machine, findings)
     return Run(result, summary(problem, result, time.perf_counter() - start))
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    """Check a plan file on its own grid: the same report and exit codes as plan."""
+    start = time.perf_counter()
+    plan = read_plan_csv(Path(args.plan))
+    if args.problem:
+        problem = api.load_problem(args.problem)
+        plan = replace(plan, g_ref=problem.demand.sample(plan.t), point_m=problem.point_m,
+                       g=achieved_g(plan.joints, problem.machine, problem.point_m))
+        findings = diagnose(problem)
+    else:
+        machine = find_machine(args.machine, Path.cwd(), "command line", "--machine") if args.machine \
+            else default_machine()
+        rate = 1.0 / float(np.median(np.diff(plan.t)))
+        problem = Problem(Path(args.plan).stem, machine, Demand(plan.t, plan.g_ref), rate, source=args.plan)
+        findings = ()
+    if args.out is not None:
+        _check_writable(args.out)
+    result = outcome(plan, problem.machine, findings)
+    if args.out is not None:
+        info = summary(problem, result, time.perf_counter() - start)
+        write_atomic(args.out / "summary.json", json.dumps(jsonable(info), indent=2, allow_nan=False) + "\n")
+    if not args.quiet:
+        _print_plan(problem, plan, result.verification, findings)
+    return result.code
 
 
 def cmd_plan(args: argparse.Namespace) -> int:

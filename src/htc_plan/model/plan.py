@@ -126,15 +126,36 @@ def extra_columns(plan: Plan, machine: Machine) -> dict[str, np.ndarray]:
 
 
 def read_plan_csv(path: Path, method: str = "file") -> Plan:
-    """Read a plan CSV written by htc-plan (extra columns after the public ones are ignored)."""
+    """Read a plan CSV (htc-plan's, or another program's with the same public columns first;
+    extra columns after them are ignored). Raises ProblemError naming the line and the rule for a
+    file that cannot be read, a wrong header, a value that is not a finite number, fewer than two
+    rows or times that do not increase."""
+    file = str(path)
     try:
         text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemError(str(path), "", "", f"cannot be read ({exc.strerror})") from None
-    header = text.split("\n", 1)[0].strip().split(",")
-    if tuple(header[: len(CSV_COLUMNS)]) != CSV_COLUMNS:
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProblemError(file, "", "", f"cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    header = lines[0].strip().split(",") if lines else []
+    if tuple(h.strip() for h in header[: len(CSV_COLUMNS)]) != CSV_COLUMNS:
         rule = f"the header must start {','.join(CSV_COLUMNS)}"
-        raise ProblemError(str(path), "line 1", ",".join(header), rule)
-    data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+        raise ProblemError(file, "line 1", ",".join(header), rule)
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        try:
+            values = [float(c) for c in cells[: len(CSV_COLUMNS)]]
+        except ValueError:
+            raise ProblemError(file, f"line {number}", line, "every value must be a number") from None
+        if len(values) < len(CSV_COLUMNS) or not all(np.isfinite(values)):
+            raise ProblemError(file, f"line {number}", line,
+                               f"must hold {len(CSV_COLUMNS)} finite numbers (the public columns)")
+        rows.append(values)
+    if len(rows) < 2:
+        raise ProblemError(file, "", len(rows), "a plan needs at least two rows")
+    data = np.array(rows)
+    bad = np.flatnonzero(np.diff(data[:, 0]) <= 0)
+    if bad.size:
+        raise ProblemError(file, f"line {bad[0] + 3}", float(data[bad[0] + 1, 0]), "times must increase")
     n = len(JOINT_COLUMNS)
     return Plan(data[:, 0], data[:, 1 : 1 + n], data[:, 1 + n : 4 + n], data[:, 4 + n : 7 + n], method)
