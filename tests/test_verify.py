@@ -6,6 +6,7 @@ import pytest
 from htc_plan.checks.diagnose import diagnose
 from htc_plan.checks.verify import check_range, verify
 from htc_plan.model.demand import Demand
+from htc_plan.model.machine import default_machine
 from htc_plan.model.plan import JOINT_COLUMNS, make_plan
 from htc_plan.model.problem import Problem
 
@@ -64,3 +65,49 @@ def test_hypogravity_found_with_its_window(htc07):
     assert len(hypo) == 1 and hypo[0].worst == pytest.approx(0.0)
     (a, b), = hypo[0].windows
     assert 5.0 < a < 5.8 and 8.2 < b < 9.0  # |G| < 1 between 1.4 -> 0 crossing and back
+
+
+def _smooth_plan(rate_hz=200.0, duration=4.0, backward=False):
+    """A plan of a smooth pitch motion θ = 0.3·sin(t), columns either exact or by Euler's backward
+    differences (as the analytic planner makes them)."""
+    t = np.arange(0.0, duration + 1e-9, 1.0 / rate_hz)
+    joints = np.zeros((len(t), len(JOINT_COLUMNS)))
+    th = 0.3 * np.sin(t)
+    if backward:
+        rate = np.concatenate([[0.3], np.diff(th) * rate_hz])
+        acc = np.concatenate([[0.0], np.diff(rate) * rate_hz])
+    else:
+        rate, acc = 0.3 * np.cos(t), -0.3 * np.sin(t)
+    joints[:, JOINT_COLUMNS.index("theta")], joints[:, JOINT_COLUMNS.index("theta_d")] = th, rate
+    joints[:, JOINT_COLUMNS.index("theta_dd")] = acc
+    joints[:, JOINT_COLUMNS.index("psi_d")] = 1.0  # the arm turning steadily
+    joints[:, JOINT_COLUMNS.index("psi")] = t
+    return make_plan(t, joints, np.tile([0.0, 0.0, 1.2], (len(t), 1)), default_machine(), "test")
+
+
+@pytest.mark.parametrize("backward", [False, True])
+def test_consistent_columns_pass(backward):
+    v = verify(_smooth_plan(backward=backward), default_machine())
+    assert not any(c.violated for c in v.checks if c.name.endswith("consistency"))
+
+
+def test_a_state_jump_its_derivative_does_not_explain_is_named():
+    """The pitch rate jumps by 0.04 rad/s at one sample while the acceleration column stays smooth
+    (the limited planner's hand-over defect): pitch.consistency breaks, there and then."""
+    plan = _smooth_plan()
+    joints = plan.joints.copy()
+    i = 400
+    joints[i:, JOINT_COLUMNS.index("theta_d")] += 0.04
+    bad = make_plan(plan.t, joints, plan.g_ref, default_machine(), "test")
+    c = verify(bad, default_machine()).check("pitch.consistency")
+    assert c.violated and abs(c.windows[0][0] - plan.t[i]) < 0.011
+
+
+def test_accelerations_are_judged_from_the_angles_too():
+    """Angles that chatter by ±1 mrad from sample to sample need about 160 rad/s² at 200 Hz,
+    whatever the acceleration column says: pitch.acceleration breaks."""
+    plan = _smooth_plan()
+    joints = plan.joints.copy()
+    joints[:, JOINT_COLUMNS.index("theta")] += 1e-3 * (-1.0) ** np.arange(len(plan.t))
+    v = verify(make_plan(plan.t, joints, plan.g_ref, default_machine(), "test"), default_machine())
+    assert v.check("pitch.acceleration").violated and abs(v.check("pitch.acceleration").peak) > 100

@@ -108,6 +108,47 @@ def onset_rates(t: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t[1:], np.diff(g, axis=0) / np.diff(t)[:, None]
 
 
+CHAINS = {"arm": ("psi", "psi_d", "psi_dd"), "roll": ("phi", "phi_d", "phi_dd"),
+          "pitch": ("theta", "theta_d", "theta_dd")}
+CONSISTENCY_RTOL = 1e-7  # round-off allowed, relative to the values compared
+
+
+def second_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The second difference of x on a possibly uneven grid, at each interior sample (ends: 0)."""
+    out = np.zeros_like(x)
+    if len(t) > 2:
+        h0, h1 = t[1:-1] - t[:-2], t[2:] - t[1:-1]
+        out[1:-1] = 2 * ((x[2:] - x[1:-1]) / h1 - (x[1:-1] - x[:-2]) / h0) / (h0 + h1)
+    return out
+
+
+def _larger(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.where(np.abs(b) > np.abs(a), b, a)
+
+
+def consistency(name: str, t: np.ndarray, angle: np.ndarray, rate: np.ndarray, acc: np.ndarray,
+                max_jerk: float | None) -> LimitCheck:
+    """Whether a joint's angle, rate and acceleration columns describe one motion, step by step:
+    the angle's mean rate over a step, Δangle/dt, lies within dt/2·max|acceleration| (+ J·dt²/8
+    for a kink of a jerk-limited acceleration inside the step) of the mean of the two rates, and
+    the rate's mean acceleration, Δrate/dt, within |Δacceleration|/2 (+ J·dt/4) of the mean of the
+    two accelerations. These hold for exact integration and for Euler's backward differences
+    alike; a jump of a state that its derivative does not explain breaks them. The check's value
+    is the largest excess over those tolerances (0 where the columns agree)."""
+    dt = np.diff(t)
+    jerk = max_jerk if max_jerk is not None else 0.0
+    mean_rate, mean_acc = (rate[1:] + rate[:-1]) / 2, (acc[1:] + acc[:-1]) / 2
+    step_rate, step_acc = np.diff(angle) / dt, np.diff(rate) / dt
+    tol_rate = dt / 2 * np.maximum(np.abs(acc[1:]), np.abs(acc[:-1])) + jerk * dt**2 / 8
+    tol_acc = np.abs(np.diff(acc)) / 2 + jerk * dt / 4
+    slack_rate = CONSISTENCY_RTOL * (np.abs(step_rate) + np.abs(mean_rate) + 1e-3 / dt)
+    slack_acc = CONSISTENCY_RTOL * (np.abs(step_acc) + np.abs(mean_acc) + 1e-3 / dt)
+    excess = np.maximum(np.abs(step_rate - mean_rate) - tol_rate - slack_rate,
+                        (np.abs(step_acc - mean_acc) - tol_acc - slack_acc) * dt)  # both in rad/s
+    return check_range(f"{name}.consistency", "rad/s", t[1:], np.maximum(excess, 0.0), -np.inf, 0.0,
+                       can_bind=False)
+
+
 def verify(plan: Plan, machine: Machine) -> Verification:
     """All limit checks and tracking errors of a plan, G recomputed from its joints: the machine's
     limits at the gimbal centre, the tracking at the plan's cabin point."""
@@ -115,9 +156,12 @@ def verify(plan: Plan, machine: Machine) -> Verification:
     g = achieved_g(plan.joints, machine)
     checks = []
     for joint in machine.joints:
-        acc = plan.column({"arm": "psi_dd", "roll": "phi_dd", "pitch": "theta_dd"}[joint.name])
+        angle, rate, acc = (plan.column(c) for c in CHAINS[joint.name])
         a = joint.max_acceleration
-        checks.append(check_range(f"{joint.name}.acceleration", "rad/s²", t, acc, -a, a))
+        felt = _larger(acc, second_difference(t, angle))  # what the angles do, not only what the column says
+        checks.append(check_range(f"{joint.name}.acceleration", "rad/s²", t, felt, -a, a))
+        if len(t) > 1:
+            checks.append(consistency(joint.name, t, angle, rate, acc, joint.max_jerk))
         if joint.max_jerk is not None and len(t) > 1:  # from the acceleration column, between samples
             tj, jerk = onset_rates(t, acc[:, None])
             checks.append(check_range(f"{joint.name}.jerk", "rad/s³", tj, jerk[:, 0], -joint.max_jerk,
