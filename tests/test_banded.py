@@ -9,7 +9,7 @@ from htc_plan.checks.verify import verify
 from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
-from htc_plan.optimal import declaration, ipm, shooting, spline
+from htc_plan.optimal import declaration, ipm, shooting, spline, windows
 from htc_plan.optimal.grid import control_grid, rollout, stage_parameters
 from htc_plan.optimal.planner import objective, plan_optimal
 from htc_plan.optimal.status import SolverStatus
@@ -96,7 +96,7 @@ def test_banded_assembly_equals_dense():
     dense = np.zeros((n_full, n_full))
     for k in range(n):
         dense[nb * k: nb * k + w, nb * k: nb * k + w] += blocks[k]
-    ab = ipm._free_band(ipm._banded(n_full, blocks, nb), fixed)
+    ab = windows.free_band(windows.banded(n_full, blocks, nb), fixed)
     free = dense[fixed:, fixed:]
     rebuilt = np.zeros_like(free)
     for r in range(w):

@@ -22,57 +22,31 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+from scipy.linalg import cho_solve_banded
 
+from .restoration import restore
 from .status import SolverStatus
+from .windows import Evaluation, Layout, Point, Structure, WindowFunctions, banded, factorise, free_band, start_point
+
+__all__ = ["IpmResult", "Iterate", "Structure", "WindowFunctions", "solve"]
 
 TAU_MIN = 0.99  # fraction-to-boundary
 ARMIJO = 1e-4
 GAMMA_THETA, GAMMA_F = 1e-5, 1e-8  # filter margins (IPOPT's defaults)
 MAX_BACKTRACKS = 30
-SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
-DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
 KAPPA_SIGMA = 1e10
 DIVERGING = 1e12  # a barrier parameter or a scaled variable beyond this ends the solve
 SIGMA_INFEASIBLE, INFEASIBLE = 0.1, 1e-3  # least centring while some scaled residual exceeds INFEASIBLE
 STEP_MAX = 2.0  # longest step of the scaled variables: a longer Newton step is shortened to it
-BOUND_RELAX = 1e-8  # IPOPT's bound_relax_factor
 S_MAX = 100.0  # IPOPT's s_max: larger mean multipliers scale the dual and complementarity tests
 STALL_ITERATIONS, STALL_STEP = 8, 1e-6  # so many steps this short with the rows still broken: stalled
-STATIONARY = 1e-6  # a violation whose gradient is below this share of it cannot be reduced: infeasible
-RESTORE_ITERATIONS, RESTORE_MARGIN, RESTORE_DELTA = 50, 1e-3, 1e-10  # feasibility restoration
 MAX_RESTORATIONS = 3
 FREE_PATIENCE, PROGRESS = 30, 0.9  # free mode gives up after this many iterations without 10 % progress
 MONOTONE_SHARE = 0.1  # monotone mode starts at this share of the scaled residuals (at most 0.1)
 KAPPA_EPS, KAPPA_MU, THETA_MU = 10.0, 0.2, 1.5  # IPOPT's monotone barrier update
 DUAL_FLOOR = 0.1  # a primal step shorter than this shortens the dual step to it
-
-
-@dataclass(frozen=True)
-class Structure:
-    """Where the windows sit: window k is y[block·k : block·k + window]; the first `fixed` stay."""
-
-    block: int
-    window: int
-    fixed: int
-
-    def __post_init__(self) -> None:
-        if self.block < 1 or self.window % self.block or self.fixed % self.block:
-            raise ValueError(f"window {self.window} and fixed {self.fixed} must be multiples of block {self.block}")
-
-
-class WindowFunctions(Protocol):
-    """Evaluators over N windows Z (N, window) and parameters P (N, npar), numpy in and out:
-    full(Z, P, Y) -> cost (N, 1), grad (N, window), d (N, rows), jac (N, rows·window, each a
-    column-major rows × window block), hess (N, window²) of cost + Σ Y·d; trial(Z, P) -> cost, d.
-    Either may raise FloatingPointError."""
-
-    def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray) -> list[np.ndarray]: ...
-
-    def trial(self, z: np.ndarray, p: np.ndarray) -> list[np.ndarray]: ...
 
 
 @dataclass(frozen=True)
@@ -108,104 +82,6 @@ class IpmResult:
         return self.status is SolverStatus.SUCCEEDED
 
 
-@dataclass(frozen=True)
-class _Layout:
-    """Where the windows sit and which bounds exist (relaxed by BOUND_RELAX)."""
-
-    idx: np.ndarray  # (N, window) window indices into y
-    n_full: int
-    n_fixed: int
-    block: int
-    has_l: np.ndarray  # (N, rows)
-    has_u: np.ndarray
-    lo: np.ndarray  # bounds with 0 where there is none
-    hi: np.ndarray
-
-    @staticmethod
-    def of(n: int, lo: np.ndarray, hi: np.ndarray, st: Structure) -> _Layout:
-        has_l, has_u = np.isfinite(lo), np.isfinite(hi)
-        lo, hi = np.where(has_l, lo, 0.0), np.where(has_u, hi, 0.0)
-        lo = np.where(has_l, lo - BOUND_RELAX * np.maximum(1.0, np.abs(lo)), 0.0)
-        hi = np.where(has_u, hi + BOUND_RELAX * np.maximum(1.0, np.abs(hi)), 0.0)
-        idx = st.block * np.arange(n)[:, None] + np.arange(st.window)[None, :]
-        return _Layout(idx, st.block * (n - 1) + st.window, st.fixed, st.block, has_l, has_u, lo, hi)
-
-    @property
-    def window(self) -> int:
-        return self.idx.shape[1]
-
-    def scatter(self, per_window: np.ndarray) -> np.ndarray:
-        """Σ_k of per-window vectors (N, window) placed at their windows: a full vector."""
-        out = np.zeros(self.n_full)
-        n, b = per_window.shape[0], self.block
-        for a in range(0, self.window, b):
-            out[a: a + b * n].reshape(n, b)[:] += per_window[:, a: a + b]
-        return out
-
-    def violation(self, d: np.ndarray, s_l: np.ndarray, s_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residuals of d − lo = s_l and hi − d = s_u (0 where there is no bound)."""
-        return np.where(self.has_l, d - self.lo - s_l, 0.0), np.where(self.has_u, self.hi - d - s_u, 0.0)
-
-
-@dataclass(frozen=True)
-class _Point:
-    y: np.ndarray  # full variables
-    s_l: np.ndarray  # (N, rows) slacks of the lower bounds (1 where there is none)
-    s_u: np.ndarray
-    lam_l: np.ndarray  # (N, rows) multipliers (0 where there is no bound)
-    lam_u: np.ndarray
-
-    def moved(self, step: _Point, alpha: float, beta: float) -> _Point:
-        """Primal parts moved by alpha, multipliers by beta along step."""
-        return _Point(self.y + alpha * step.y, self.s_l + alpha * step.s_l, self.s_u + alpha * step.s_u,
-                      self.lam_l + beta * step.lam_l, self.lam_u + beta * step.lam_u)
-
-
-class _Eval:
-    """Values and derivatives at one point, in per-window arrays."""
-
-    def __init__(self, fns: WindowFunctions, lay: _Layout, par: np.ndarray, pt: _Point) -> None:
-        cost, self.grad, self.d, jac, hess = fns.full(pt.y[lay.idx], par, pt.lam_u - pt.lam_l)
-        n, rows = self.d.shape
-        w = lay.window
-        self.f = float(cost.sum())
-        self.jac = jac.reshape(n, w, rows).transpose(0, 2, 1)  # (N, rows, window)
-        self.hess = hess.reshape(n, w, w)  # of f − Σ (λ_l − λ_u)·d
-
-
-def _banded(n_full: int, blocks: np.ndarray, block: int) -> np.ndarray:
-    """Upper banded storage (window, n_full) of Σ_k window blocks (N, window, window) at stride block."""
-    n, w = blocks.shape[0], blocks.shape[1]
-    u = w - 1
-    ab = np.zeros((w, n_full))
-    for a in range(w):
-        for b in range(a, w):
-            ab[u + a - b, b: b + block * n: block] += blocks[:, a, b]
-    return ab
-
-
-def _free_band(ab: np.ndarray, n_fixed: int) -> np.ndarray:
-    """The band of the free variables: drop the fixed ones' rows and columns."""
-    u = ab.shape[0] - 1
-    out = ab[:, n_fixed:].copy()
-    for j in range(min(u, out.shape[1])):  # entries of column j in the rows of fixed variables
-        out[: u - j, j] = 0.0
-    return out
-
-
-def _factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, float]:
-    """Banded Cholesky of ab + δ·I with the smallest δ of IPOPT's sequence that works."""
-    delta = 0.0
-    while delta <= DELTA_MAX:
-        band = ab.copy()
-        band[-1] += delta
-        try:
-            return cholesky_banded(band, lower=False, check_finite=False), delta
-        except (LinAlgError, ValueError):
-            delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
-    return None, delta
-
-
 def _to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
     """Largest step in (0, 1] keeping v + α·dv >= (1 − τ)·v (entries without a bound have dv = 0)."""
     ratio = float(np.divide(dv, v, out=np.zeros_like(dv), where=v != 0).min())
@@ -215,13 +91,13 @@ def _to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
 class _Newton:
     """The condensed Newton system at one point, solved for any complementarity target."""
 
-    def __init__(self, lay: _Layout, ev: _Eval, pt: _Point, chol: np.ndarray,
+    def __init__(self, lay: Layout, ev: Evaluation, pt: Point, chol: np.ndarray,
                  residuals: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         """residuals: the violations r_l, r_u (lay.violation) and the dual residual at pt."""
         self.lay, self.ev, self.pt, self.chol = lay, ev, pt, chol
         self.r_l, self.r_u, self.r_d = residuals
 
-    def step(self, rc_l: np.ndarray, rc_u: np.ndarray) -> _Point:
+    def step(self, rc_l: np.ndarray, rc_u: np.ndarray) -> Point:
         """The step for complementarity residuals rc (s·λ − target) on each side."""
         lay, ev, pt = self.lay, self.ev, self.pt
         q = (np.where(lay.has_l, -(rc_l + pt.lam_l * self.r_l) / pt.s_l, 0.0)
@@ -234,9 +110,9 @@ class _Newton:
         ds_u = np.where(lay.has_u, self.r_u - jdy, 0.0)
         dl_l = np.where(lay.has_l, -(rc_l + pt.lam_l * ds_l) / pt.s_l, 0.0)
         dl_u = np.where(lay.has_u, -(rc_u + pt.lam_u * ds_u) / pt.s_u, 0.0)
-        return _Point(dy, ds_l, ds_u, dl_l, dl_u)
+        return Point(dy, ds_l, ds_u, dl_l, dl_u)
 
-    def max_steps(self, st: _Point, tau: float) -> tuple[float, float]:
+    def max_steps(self, st: Point, tau: float) -> tuple[float, float]:
         """Fraction-to-boundary step lengths of the primal (slacks) and dual (multipliers) parts."""
         pt = self.pt
         ap = min(_to_boundary(pt.s_l, st.s_l, tau), _to_boundary(pt.s_u, st.s_u, tau))
@@ -244,32 +120,24 @@ class _Newton:
         return ap, ad
 
 
-def dual_residual(lay: _Layout, ev: _Eval, pt: _Point) -> np.ndarray:
+def dual_residual(lay: Layout, ev: Evaluation, pt: Point) -> np.ndarray:
     """∇f − Jᵀ(λ_l − λ_u) on the free variables."""
     return lay.scatter(ev.grad - np.einsum("kri,kr->ki", ev.jac, pt.lam_l - pt.lam_u))[lay.n_fixed:]
 
 
-def _complementarity(lay: _Layout, pt: _Point) -> np.ndarray:
+def _complementarity(lay: Layout, pt: Point) -> np.ndarray:
     return np.concatenate([(pt.s_l * pt.lam_l)[lay.has_l], (pt.s_u * pt.lam_u)[lay.has_u]])
 
 
-def _start(fns: WindowFunctions, lay: _Layout, par: np.ndarray, y0: np.ndarray, mu0: float) -> _Point:
-    """Slacks at the constraint values pushed inside, multipliers on the central path of mu0."""
-    d0 = fns.trial(y0[lay.idx], par)[1]
-    s_l = np.where(lay.has_l, np.maximum(d0 - lay.lo, SLACK_FLOOR), 1.0)
-    s_u = np.where(lay.has_u, np.maximum(lay.hi - d0, SLACK_FLOOR), 1.0)
-    return _Point(y0.copy(), s_l, s_u, np.where(lay.has_l, mu0 / s_l, 0.0), np.where(lay.has_u, mu0 / s_u, 0.0))
-
-
-def _safeguarded(lay: _Layout, pt: _Point, mu: float) -> _Point:
+def _safeguarded(lay: Layout, pt: Point, mu: float) -> Point:
     """IPOPT's safeguard: multipliers within [μ/(κ·s), κ·μ/s] so that Σ = λ/s stays near μ/s²."""
     def clip(lam: np.ndarray, s: np.ndarray, has: np.ndarray) -> np.ndarray:
         return np.where(has, np.clip(lam, mu / (KAPPA_SIGMA * s), KAPPA_SIGMA * mu / s), 0.0)
 
-    return _Point(pt.y, pt.s_l, pt.s_u, clip(pt.lam_l, pt.s_l, lay.has_l), clip(pt.lam_u, pt.s_u, lay.has_u))
+    return Point(pt.y, pt.s_l, pt.s_u, clip(pt.lam_l, pt.s_l, lay.has_l), clip(pt.lam_u, pt.s_u, lay.has_u))
 
 
-def _barrier(lay: _Layout, f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float) -> float:
+def _barrier(lay: Layout, f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float) -> float:
     """The barrier objective f − μ·Σ log s over the bounds that exist."""
     return f - mu * float(np.log(s_l[lay.has_l]).sum() + np.log(s_u[lay.has_u]).sum())
 
@@ -285,7 +153,7 @@ class _Filter:
         self.entries: list[tuple[float, float]] = []
         self.theta_max: float | None = None
 
-    def search(self, fns: WindowFunctions, lay: _Layout, par: np.ndarray, nt: _Newton, st: _Point,
+    def search(self, fns: WindowFunctions, lay: Layout, par: np.ndarray, nt: _Newton, st: Point,
                alpha: float, mu: float) -> float | None:
         """The accepted primal step length along st from at most alpha, or None."""
         pt = nt.pt
@@ -320,7 +188,7 @@ class _Filter:
 
 
 def _predictor_corrector(nt: _Newton, m: int, mu: float, tol: float, infeasible: bool
-                         ) -> tuple[_Point, float, float, float]:
+                         ) -> tuple[Point, float, float, float]:
     """Mehrotra's step: the affine-scaling predictor sets the centring of the corrector (at least
     SIGMA_INFEASIBLE while the constraints are violated, so slacks do not reach their bounds
     before the constraints hold). Returns the step, its barrier target and its primal and dual
@@ -337,66 +205,11 @@ def _predictor_corrector(nt: _Newton, m: int, mu: float, tol: float, infeasible:
     return st, target, ap, ad
 
 
-def _scaling(lay: _Layout, pt: _Point) -> float:
+def _scaling(lay: Layout, pt: Point) -> float:
     """IPOPT's s_d (= s_c here, every multiplier belongs to a bound): 1, or the mean multiplier / S_MAX."""
     count = int(lay.has_l.sum() + lay.has_u.sum())
     total = float(np.abs(pt.lam_l).sum() + np.abs(pt.lam_u).sum())
     return max(S_MAX, total / max(count, 1)) / S_MAX
-
-
-def _violation(lay: _Layout, d: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Signed violation of the rows (N, rows): d − hi above, d − lo below, 0 inside [lo, hi]
-    narrowed by margin on each side (no more than to its middle)."""
-    half = np.where(lay.has_l & lay.has_u, (lay.hi - lay.lo) / 2, np.inf)
-    m = np.minimum(margin, half)
-    low = np.where(lay.has_l, lay.lo + m, -np.inf)
-    high = np.where(lay.has_u, lay.hi - m, np.inf)
-    return d - np.clip(d, low, high)
-
-
-def _restore(fns: WindowFunctions, lay: _Layout, par: np.ndarray, pt: _Point, mu: float
-             ) -> tuple[_Point, _Eval] | SolverStatus:
-    """Feasibility restoration (IPOPT's idea, in its simplest form): Gauss-Newton steps on the
-    squared violation ½‖v(y)‖² of the rows narrowed by RESTORE_MARGIN, each one banded solve like
-    the Newton steps, with a backtracking line search. Returns a point inside every row (slacks
-    at the rows, multipliers on the central path of mu), or INFEASIBLE where the violation stops
-    at a stationary point without reaching zero (the rows cannot all hold near here), or
-    LINE_SEARCH_FAILED."""
-    y = pt.y.copy()
-    try:
-        cost, d = fns.trial(y[lay.idx], par)
-        for _ in range(RESTORE_ITERATIONS):
-            v = _violation(lay, d, RESTORE_MARGIN)
-            phi = 0.5 * float((v * v).sum())
-            if phi == 0.0:
-                fresh = _start(fns, lay, par, y, mu)
-                return fresh, _Eval(fns, lay, par, fresh)
-            ev = _Eval(fns, lay, par, _Point(y, pt.s_l, pt.s_u, np.zeros_like(pt.lam_l), np.zeros_like(pt.lam_u)))
-            active = (v != 0).astype(float)
-            grad = lay.scatter(np.einsum("kri,kr->ki", ev.jac, v))[lay.n_fixed:]
-            if float(np.abs(grad).max(initial=0.0)) <= STATIONARY * float(np.abs(v).max()):
-                broken = float(np.abs(_violation(lay, d)).max(initial=0.0))  # beyond the true bounds
-                return SolverStatus.INFEASIBLE if broken > INFEASIBLE else SolverStatus.LINE_SEARCH_FAILED
-            blocks = np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * active[:, :, None])
-            ab = _free_band(_banded(lay.n_full, blocks, lay.block), lay.n_fixed)
-            ab[-1] += RESTORE_DELTA * max(1.0, float(ab[-1].max(initial=0.0)))
-            dy = np.zeros(lay.n_full)
-            dy[lay.n_fixed:] = cho_solve_banded((cholesky_banded(ab, lower=False, check_finite=False), False),
-                                                -grad, check_finite=False)
-            dy *= min(1.0, STEP_MAX / max(float(np.abs(dy).max(initial=0.0)), 1e-300))
-            slope, alpha = float(grad @ dy[lay.n_fixed:]), 1.0
-            for _ in range(MAX_BACKTRACKS):
-                trial = fns.trial((y + alpha * dy)[lay.idx], par)[1]
-                v_t = _violation(lay, trial, RESTORE_MARGIN)
-                if np.all(np.isfinite(v_t)) and 0.5 * float((v_t * v_t).sum()) <= phi + ARMIJO * alpha * slope:
-                    break
-                alpha *= 0.5
-            else:
-                return SolverStatus.LINE_SEARCH_FAILED
-            y, d = y + alpha * dy, trial
-    except (FloatingPointError, LinAlgError, ValueError):
-        return SolverStatus.LINE_SEARCH_FAILED
-    return SolverStatus.LINE_SEARCH_FAILED
 
 
 def _monotone_mu(mu: float, p_inf: float, d_inf: float) -> float:
@@ -418,11 +231,11 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
     100·tol·s and every complementarity product below tol·s, s being IPOPT's multiplier scaling
     (all in the stage functions' scaled units). A failure is a status, never an exception, and
     the result holds the last point where the functions could be evaluated."""
-    lay = _Layout.of(par.shape[0], lo, hi, structure)
+    lay = Layout.of(par.shape[0], lo, hi, structure)
     it, p_inf, d_inf, c_inf, f = 0, math.inf, math.inf, math.inf, math.nan
     try:
-        pt = _start(fns, lay, par, y0, mu0)
-        ev = _Eval(fns, lay, par, pt)
+        pt = start_point(fns, lay, par, y0, mu0)
+        ev = Evaluation(fns, lay, par, pt)
     except FloatingPointError:
         return IpmResult(y0.copy(), SolverStatus.INVALID_NUMBER, 0, f, p_inf, d_inf, c_inf)
     filt = _Filter()
@@ -469,8 +282,8 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
                 filt = _Filter()
         sig = np.where(lay.has_l, pt.lam_l / pt.s_l, 0.0) + np.where(lay.has_u, pt.lam_u / pt.s_u, 0.0)
         blocks = ev.hess + np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * sig[:, :, None])
-        ab = _free_band(_banded(lay.n_full, blocks, lay.block), lay.n_fixed)
-        chol, delta = _factorise(ab, delta)
+        ab = free_band(banded(lay.n_full, blocks, lay.block), lay.n_fixed)
+        chol, delta = factorise(ab, delta)
         if chol is None:
             status = SolverStatus.REGULARISATION_FAILED
             break
@@ -490,7 +303,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
                 continue
             if restorations < MAX_RESTORATIONS:
                 restorations += 1
-                restored = _restore(fns, lay, par, pt, mu_fixed)
+                restored = restore(fns, lay, par, pt, mu_fixed)
                 if not isinstance(restored, SolverStatus):
                     pt, ev = restored
                     filt = _Filter()
@@ -501,12 +314,12 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
             break
         short_steps = short_steps + 1 if (alpha < STALL_STEP and p_inf > INFEASIBLE) else 0
         if short_steps >= STALL_ITERATIONS:
-            restored = _restore(fns, lay, par, pt, mu_fixed or mu)
+            restored = restore(fns, lay, par, pt, mu_fixed or mu)
             status = restored if isinstance(restored, SolverStatus) else SolverStatus.LINE_SEARCH_FAILED
             break
         moved = _safeguarded(lay, pt.moved(st, alpha, min(ad, max(alpha, DUAL_FLOOR))), target)
         try:
-            ev = _Eval(fns, lay, par, moved)
+            ev = Evaluation(fns, lay, par, moved)
         except FloatingPointError:  # keep the last point where the functions could be evaluated
             status = SolverStatus.INVALID_NUMBER
             break

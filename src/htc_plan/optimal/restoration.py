@@ -1,0 +1,72 @@
+"""Feasibility restoration of the interior-point method (IPOPT's idea, in its simplest form):
+Gauss-Newton steps on the rows' squared violation, banded like the Newton steps."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+
+from .status import SolverStatus
+from .windows import Evaluation, Layout, Point, WindowFunctions, banded, free_band, start_point
+
+ARMIJO = 1e-4
+MAX_BACKTRACKS = 30
+STEP_MAX = 2.0  # longest step of the scaled variables
+INFEASIBLE = 1e-3  # a scaled violation beyond this is a broken row
+STATIONARY = 1e-6  # a violation whose gradient is below this share of it cannot be reduced: infeasible
+RESTORE_ITERATIONS, RESTORE_MARGIN, RESTORE_DELTA = 50, 1e-3, 1e-10
+
+
+def violation(lay: Layout, d: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Signed violation of the rows (N, rows): d − hi above, d − lo below, 0 inside [lo, hi]
+    narrowed by margin on each side (no more than to its middle)."""
+    half = np.where(lay.has_l & lay.has_u, (lay.hi - lay.lo) / 2, np.inf)
+    m = np.minimum(margin, half)
+    low = np.where(lay.has_l, lay.lo + m, -np.inf)
+    high = np.where(lay.has_u, lay.hi - m, np.inf)
+    return d - np.clip(d, low, high)
+
+
+def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: float
+             ) -> tuple[Point, Evaluation] | SolverStatus:
+    """Feasibility restoration (IPOPT's idea, in its simplest form): Gauss-Newton steps on the
+    squared violation ½‖v(y)‖² of the rows narrowed by RESTORE_MARGIN, each one banded solve like
+    the Newton steps, with a backtracking line search. Returns a point inside every row (slacks
+    at the rows, multipliers on the central path of mu), or INFEASIBLE where the violation stops
+    at a stationary point without reaching zero (the rows cannot all hold near here), or
+    LINE_SEARCH_FAILED."""
+    y = pt.y.copy()
+    try:
+        cost, d = fns.trial(y[lay.idx], par)
+        for _ in range(RESTORE_ITERATIONS):
+            v = violation(lay, d, RESTORE_MARGIN)
+            phi = 0.5 * float((v * v).sum())
+            if phi == 0.0:
+                fresh = start_point(fns, lay, par, y, mu)
+                return fresh, Evaluation(fns, lay, par, fresh)
+            ev = Evaluation(fns, lay, par, Point(y, pt.s_l, pt.s_u, np.zeros_like(pt.lam_l), np.zeros_like(pt.lam_u)))
+            active = (v != 0).astype(float)
+            grad = lay.scatter(np.einsum("kri,kr->ki", ev.jac, v))[lay.n_fixed:]
+            if float(np.abs(grad).max(initial=0.0)) <= STATIONARY * float(np.abs(v).max()):
+                broken = float(np.abs(violation(lay, d)).max(initial=0.0))  # beyond the true bounds
+                return SolverStatus.INFEASIBLE if broken > INFEASIBLE else SolverStatus.LINE_SEARCH_FAILED
+            blocks = np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * active[:, :, None])
+            ab = free_band(banded(lay.n_full, blocks, lay.block), lay.n_fixed)
+            ab[-1] += RESTORE_DELTA * max(1.0, float(ab[-1].max(initial=0.0)))
+            dy = np.zeros(lay.n_full)
+            dy[lay.n_fixed:] = cho_solve_banded((cholesky_banded(ab, lower=False, check_finite=False), False),
+                                                -grad, check_finite=False)
+            dy *= min(1.0, STEP_MAX / max(float(np.abs(dy).max(initial=0.0)), 1e-300))
+            slope, alpha = float(grad @ dy[lay.n_fixed:]), 1.0
+            for _ in range(MAX_BACKTRACKS):
+                trial = fns.trial((y + alpha * dy)[lay.idx], par)[1]
+                v_t = violation(lay, trial, RESTORE_MARGIN)
+                if np.all(np.isfinite(v_t)) and 0.5 * float((v_t * v_t).sum()) <= phi + ARMIJO * alpha * slope:
+                    break
+                alpha *= 0.5
+            else:
+                return SolverStatus.LINE_SEARCH_FAILED
+            y, d = y + alpha * dy, trial
+    except (FloatingPointError, LinAlgError, ValueError):
+        return SolverStatus.LINE_SEARCH_FAILED
+    return SolverStatus.LINE_SEARCH_FAILED

@@ -1,0 +1,145 @@
+"""The window structure shared by the interior-point method and its feasibility restoration:
+where each stage's window of variables sits, the bounds that exist, points with their slacks and
+multipliers, one evaluation of the stage functions, and the banded Newton matrix."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from scipy.linalg import LinAlgError, cholesky_banded
+
+SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
+DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
+BOUND_RELAX = 1e-8  # IPOPT's bound_relax_factor
+
+
+@dataclass(frozen=True)
+class Structure:
+    """Where the windows sit: window k is y[block·k : block·k + window]; the first `fixed` stay."""
+
+    block: int
+    window: int
+    fixed: int
+
+    def __post_init__(self) -> None:
+        if self.block < 1 or self.window % self.block or self.fixed % self.block:
+            raise ValueError(f"window {self.window} and fixed {self.fixed} must be multiples of block {self.block}")
+
+
+class WindowFunctions(Protocol):
+    """Evaluators over N windows Z (N, window) and parameters P (N, npar), numpy in and out:
+    full(Z, P, Y) -> cost (N, 1), grad (N, window), d (N, rows), jac (N, rows·window, each a
+    column-major rows × window block), hess (N, window²) of cost + Σ Y·d; trial(Z, P) -> cost, d.
+    Either may raise FloatingPointError."""
+
+    def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray) -> list[np.ndarray]: ...
+
+    def trial(self, z: np.ndarray, p: np.ndarray) -> list[np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the windows sit and which bounds exist (relaxed by BOUND_RELAX)."""
+
+    idx: np.ndarray  # (N, window) window indices into y
+    n_full: int
+    n_fixed: int
+    block: int
+    has_l: np.ndarray  # (N, rows)
+    has_u: np.ndarray
+    lo: np.ndarray  # bounds with 0 where there is none
+    hi: np.ndarray
+
+    @staticmethod
+    def of(n: int, lo: np.ndarray, hi: np.ndarray, st: Structure) -> Layout:
+        has_l, has_u = np.isfinite(lo), np.isfinite(hi)
+        lo, hi = np.where(has_l, lo, 0.0), np.where(has_u, hi, 0.0)
+        lo = np.where(has_l, lo - BOUND_RELAX * np.maximum(1.0, np.abs(lo)), 0.0)
+        hi = np.where(has_u, hi + BOUND_RELAX * np.maximum(1.0, np.abs(hi)), 0.0)
+        idx = st.block * np.arange(n)[:, None] + np.arange(st.window)[None, :]
+        return Layout(idx, st.block * (n - 1) + st.window, st.fixed, st.block, has_l, has_u, lo, hi)
+
+    @property
+    def window(self) -> int:
+        return self.idx.shape[1]
+
+    def scatter(self, per_window: np.ndarray) -> np.ndarray:
+        """Σ_k of per-window vectors (N, window) placed at their windows: a full vector."""
+        out = np.zeros(self.n_full)
+        n, b = per_window.shape[0], self.block
+        for a in range(0, self.window, b):
+            out[a: a + b * n].reshape(n, b)[:] += per_window[:, a: a + b]
+        return out
+
+    def violation(self, d: np.ndarray, s_l: np.ndarray, s_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals of d − lo = s_l and hi − d = s_u (0 where there is no bound)."""
+        return np.where(self.has_l, d - self.lo - s_l, 0.0), np.where(self.has_u, self.hi - d - s_u, 0.0)
+
+
+@dataclass(frozen=True)
+class Point:
+    y: np.ndarray  # full variables
+    s_l: np.ndarray  # (N, rows) slacks of the lower bounds (1 where there is none)
+    s_u: np.ndarray
+    lam_l: np.ndarray  # (N, rows) multipliers (0 where there is no bound)
+    lam_u: np.ndarray
+
+    def moved(self, step: Point, alpha: float, beta: float) -> Point:
+        """Primal parts moved by alpha, multipliers by beta along step."""
+        return Point(self.y + alpha * step.y, self.s_l + alpha * step.s_l, self.s_u + alpha * step.s_u,
+                      self.lam_l + beta * step.lam_l, self.lam_u + beta * step.lam_u)
+
+
+class Evaluation:
+    """Values and derivatives at one point, in per-window arrays."""
+
+    def __init__(self, fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point) -> None:
+        cost, self.grad, self.d, jac, hess = fns.full(pt.y[lay.idx], par, pt.lam_u - pt.lam_l)
+        n, rows = self.d.shape
+        w = lay.window
+        self.f = float(cost.sum())
+        self.jac = jac.reshape(n, w, rows).transpose(0, 2, 1)  # (N, rows, window)
+        self.hess = hess.reshape(n, w, w)  # of f − Σ (λ_l − λ_u)·d
+
+
+def banded(n_full: int, blocks: np.ndarray, block: int) -> np.ndarray:
+    """Upper banded storage (window, n_full) of Σ_k window blocks (N, window, window) at stride block."""
+    n, w = blocks.shape[0], blocks.shape[1]
+    u = w - 1
+    ab = np.zeros((w, n_full))
+    for a in range(w):
+        for b in range(a, w):
+            ab[u + a - b, b: b + block * n: block] += blocks[:, a, b]
+    return ab
+
+
+def free_band(ab: np.ndarray, n_fixed: int) -> np.ndarray:
+    """The band of the free variables: drop the fixed ones' rows and columns."""
+    u = ab.shape[0] - 1
+    out = ab[:, n_fixed:].copy()
+    for j in range(min(u, out.shape[1])):  # entries of column j in the rows of fixed variables
+        out[: u - j, j] = 0.0
+    return out
+
+
+def factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, float]:
+    """Banded Cholesky of ab + δ·I with the smallest δ of IPOPT's sequence that works."""
+    delta = 0.0
+    while delta <= DELTA_MAX:
+        band = ab.copy()
+        band[-1] += delta
+        try:
+            return cholesky_banded(band, lower=False, check_finite=False), delta
+        except (LinAlgError, ValueError):
+            delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
+    return None, delta
+
+
+def start_point(fns: WindowFunctions, lay: Layout, par: np.ndarray, y0: np.ndarray, mu0: float) -> Point:
+    """Slacks at the constraint values pushed inside, multipliers on the central path of mu0."""
+    d0 = fns.trial(y0[lay.idx], par)[1]
+    s_l = np.where(lay.has_l, np.maximum(d0 - lay.lo, SLACK_FLOOR), 1.0)
+    s_u = np.where(lay.has_u, np.maximum(lay.hi - d0, SLACK_FLOOR), 1.0)
+    return Point(y0.copy(), s_l, s_u, np.where(lay.has_l, mu0 / s_l, 0.0), np.where(lay.has_u, mu0 / s_u, 0.0))
