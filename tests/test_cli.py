@@ -202,3 +202,9 @@ def test_verify_names_what_is_wrong_with_a_plan_file(tmp_path, capsys, body, say
     assert main(["verify", str(path)]) == 2
     err = capsys.readouterr().err
     assert says in err and str(path) in err and "Traceback" not in err
+
+
+def test_findings_are_counted_in_words(capsys):
+    assert main(["check", str(PROBLEMS / "push-pull-banks.toml")]) == 1
+    out = capsys.readouterr().out
+    assert "1 infeasibility in the demand" in out and "(ies)" not in out

@@ -118,3 +118,22 @@ def test_no_plan_marked_successful_breaks_a_limit(start, level, onset, hold):
         plan = planner(p)
         if plan.solver.success:
             assert verify(plan, M).ok, (planner.__name__, [c.name for c in verify(plan, M).violated])
+
+
+def test_a_later_successful_plan_clears_a_stale_failed_one(tmp_path):
+    demand = tmp_path / "step.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n2,0,0,1.4\n3,0,0,4\n6,0,0,4\n")
+    cli = [sys.executable, "-m", "htc_plan.cli", "plan", str(demand), "--out", str(tmp_path / "o")]
+    assert subprocess.run(cli, capture_output=True).returncode == 0
+    assert subprocess.run([*cli, "--max-iter", "1"], capture_output=True).returncode == 1
+    assert (tmp_path / "o" / "plan.failed.csv").exists()
+    assert subprocess.run(cli, capture_output=True).returncode == 0
+    assert not (tmp_path / "o" / "plan.failed.csv").exists() and not (tmp_path / "o" / "summary.failed.json").exists()
+
+
+def test_quiet_wins_over_verbose(capsys):
+    from htc_plan.cli import main
+
+    problem = Path(__file__).resolve().parents[1] / "problems" / "gor-9g.toml"
+    assert main(["plan", str(problem), "--quiet", "--verbose"]) == 0
+    assert capsys.readouterr().out == ""

@@ -146,6 +146,11 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_LIMIT if findings else EXIT_OK
 
 
+def _verbose(args: argparse.Namespace) -> bool:
+    """--verbose, unless --quiet: quiet wins (it prints nothing but errors)."""
+    return bool(args.verbose and not args.quiet)
+
+
 def _load(args: argparse.Namespace) -> Problem:
     """The problem with the command line's planner options applied (validated like the file's)."""
     problem = api.load_problem(args.file)
@@ -239,7 +244,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         _check_writable(args.out)
     findings = diagnose(problem)
     with Progress(args.quiet or args.verbose) as progress:
-        out = run_planner(problem, problem.settings.method, findings, args.verbose, progress)
+        out = run_planner(problem, problem.settings.method, findings, _verbose(args), progress)
         if args.plot:
             progress.stage("figures")
             pngs = figure_pngs(out, problem)
@@ -281,7 +286,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     methods = _methods() if args.compare else [problem.settings.method]
     main_method = "optimal" if args.compare else problem.settings.method
     with Progress(args.quiet or args.verbose) as progress:
-        outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in methods}
+        outcomes = {m: run_planner(problem, m, findings, _verbose(args), progress) for m in methods}
         progress.stage("figures")
         main = outcomes[main_method]
         pngs = figure_pngs(main, problem)
@@ -310,9 +315,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     findings = diagnose(problem)
     variants = {f"optimal {text}": _varied(problem, text) for text in args.vs}
     with Progress(args.quiet or args.verbose) as progress:
-        outcomes = {m: run_planner(problem, m, findings, args.verbose, progress) for m in _methods()}
+        outcomes = {m: run_planner(problem, m, findings, _verbose(args), progress) for m in _methods()}
         for label, varied in variants.items():
-            outcomes[label] = run_planner(varied, "optimal", findings, args.verbose, progress)
+            outcomes[label] = run_planner(varied, "optimal", findings, _verbose(args), progress)
     rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
     if args.out is not None:
         for m, o in outcomes.items():

@@ -56,4 +56,8 @@ def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: 
     extra = extra_columns(plan, machine) if machine is not None else None
     write_atomic(out / f"plan{suffix}.csv", plan.to_csv_text(extra))
     write_atomic(out / f"summary{suffix}.json", text + "\n")
+    if not suffix:  # a plan written in place: an earlier failed one beside it is stale now
+        for stale in [out / "plan.failed.csv", out / "summary.failed.json", out / "report.failed.html",
+                      *out.glob("*.failed.png")]:
+            stale.unlink(missing_ok=True)
     return suffix

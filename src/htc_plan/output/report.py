@@ -68,7 +68,7 @@ def vestibular_text(v: Vestibular) -> str:
 def findings_text(findings: tuple[Finding, ...]) -> str:
     if not findings:
         return "No infeasibility found in the demand."
-    lines = [f"{len(findings)} infeasibility(ies) in the demand:"]
+    lines = [f"{len(findings)} {'infeasibility' if len(findings) == 1 else 'infeasibilities'} in the demand:"]
     for f in findings:
         lines.append(f"- {f.kind} on {f.axis}: worst {f.worst:.4g} {f.unit} against {f.limit:.4g} {f.unit}, "
                      f"during {fmt_windows(f.windows)}. {f.advice}.")
