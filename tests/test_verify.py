@@ -111,3 +111,17 @@ def test_accelerations_are_judged_from_the_angles_too():
     joints[:, JOINT_COLUMNS.index("theta")] += 1e-3 * (-1.0) ** np.arange(len(plan.t))
     v = verify(make_plan(plan.t, joints, plan.g_ref, default_machine(), "test"), default_machine())
     assert v.check("pitch.acceleration").violated and abs(v.check("pitch.acceleration").peak) > 100
+
+
+def test_arm_onset_advice_never_suggests_the_baseline_it_starts_from():
+    """A 1.4 g baseline with a fast onset: the advice names a higher baseline from which the arm
+    could sustain the onset (and never 1.4 g itself), or none."""
+    t = np.array([0.0, 2.0, 2.0 + 4.6 / 9.0, 6.0])
+    g = np.array([[0, 0, 1.4], [0, 0, 1.4], [0, 0, 6.0], [0, 0, 6.0]])
+    findings = [f for f in diagnose(Problem("b", default_machine(), Demand(t, g))) if f.kind == "arm-onset"]
+    assert findings
+    for f in findings:
+        assert "1.4 g)" not in f.advice and "(e.g." not in f.advice
+        if "baseline of at least" in f.advice:
+            level = float(f.advice.split("baseline of at least ")[1].split(" g")[0])
+            assert level > 1.4

@@ -80,6 +80,14 @@ def sustained_onset(m: Machine, g_mag: np.ndarray) -> np.ndarray:
     return np.sqrt(mag**2 - 1.0) / mag * 2.0 * d * psi_d * m.arm.max_acceleration / gr
 
 
+def _baseline_advice(m: Machine, level: float, demanded: float, target: float) -> str:
+    """', or start from a baseline of at least L g' with the lowest L above level (0.1 g steps, below
+    the onset's target) from which the arm sustains the demanded onset, or nothing where none would."""
+    candidates = np.arange(np.floor(level * 10 + 1) / 10, target, 0.1)
+    enough = candidates[sustained_onset(m, candidates) >= demanded]
+    return f", or start from a baseline of at least {enough[0]:.1f} g" if enough.size else ""
+
+
 def arm_onsets(problem: Problem, t: np.ndarray, g: np.ndarray) -> list[Finding]:
     """Onsets the arm cannot deliver from its current speed: where the arm motion that tracks |G|
     exactly (6.2, marched as in the analytic planner) needs more than its acceleration limit."""
@@ -94,8 +102,9 @@ def arm_onsets(problem: Problem, t: np.ndarray, g: np.ndarray) -> list[Finding]:
         i0 = int(np.flatnonzero(sel)[0])
         level = float(mag[max(i0 - 1, 0)])
         rate = float(sustained_onset(m, np.array([level]))[0])
+        demanded = float(np.abs(np.gradient(mag, t)[sel]).max()) if len(t) > 1 else 0.0
         advice = (f"from {level:.2f} g the arm can sustain at most {rate:.2f} g/s of |G| onset; lower the "
-                  f"onset rate there, or start from a higher baseline (e.g. 1.4 g)")
+                  f"onset rate there" + _baseline_advice(m, level, demanded, float(mag[sel].max())))
         out.append(Finding("arm-onset", "|g|", ((a, b),), float(np.abs(psi_dd[sel]).max()), limit,
                            "rad/s²", advice))
     return out
