@@ -208,3 +208,10 @@ def test_findings_are_counted_in_words(capsys):
     assert main(["check", str(PROBLEMS / "push-pull-banks.toml")]) == 1
     out = capsys.readouterr().out
     assert "1 infeasibility in the demand" in out and "(ies)" not in out
+
+
+def test_the_seat_back_angle_is_reported(tmp_path, capsys):
+    assert main(["plan", str(PROBLEMS / "burton-sacm-65deg.toml"), "--method", "analytic", "--out", str(tmp_path),
+                 "--force"]) == 1  # the analytic plan breaks the gimbal limits
+    assert "seat reclined 65°" in capsys.readouterr().out
+    assert json.loads((tmp_path / "summary.json").read_text())["demand"]["seat_back_deg"] == 65.0

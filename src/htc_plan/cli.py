@@ -337,7 +337,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN001
-    _print(f"{problem.name}: method {plan.method}, {len(plan.t)} samples at {problem.rate_hz:g} Hz")
+    seat = f", seat reclined {problem.seat_back_deg:g}°" if problem.seat_back_deg else ""
+    _print(f"{problem.name}: method {plan.method}, {len(plan.t)} samples at {problem.rate_hz:g} Hz{seat}")
     if plan.solver is not None:
         s = plan.solver
         _print(f"solver: {s.status} ({s.message}); {s.iterations} iterations, "

@@ -99,6 +99,7 @@ class Problem:
     point: str = "head"  # where in the cabin the demand is for: a machine point's name, or "custom"
     point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # its offset from the gimbal centre (m, cabin axes)
     vestibular: VestibularThresholds = field(default_factory=VestibularThresholds)
+    seat_back_deg: float = 0.0  # the pilot's recline; the demand's segments were along the body
 
     @property
     def dt(self) -> float:
@@ -129,7 +130,8 @@ def load_problem(path: str | Path) -> Problem:
     point, point_m = _read_point(table, machine)
     settings = _read_settings(top.table("planner"), rate)
     thresholds = _read_thresholds(top.table("vestibular"))
-    return Problem(name, machine, demand, rate, settings, file, point, point_m, thresholds)
+    seat = table.number("seat_back_deg", 0.0, low=-90.0, high=90.0)
+    return Problem(name, machine, demand, rate, settings, file, point, point_m, thresholds, seat)
 
 
 def _read_thresholds(table: Table) -> VestibularThresholds:

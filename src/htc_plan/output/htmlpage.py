@@ -96,7 +96,9 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
         f"<title>htc-plan report: {html.escape(info['name'])}</title><style>{STYLE}</style></head><body>",
         f"<h1>{html.escape(info['name'])}</h1>",
         f"<p>Problem {html.escape(str(info['problem']))}, machine {html.escape(info['machine'])}, method "
-        f"{html.escape(info['method'])}, {info['demand']['samples']} samples at {_num(info['rate_hz'])} Hz.</p>",
+        f"{html.escape(info['method'])}, {info['demand']['samples']} samples at {_num(info['rate_hz'])} Hz"
+        + (f", seat reclined {_num(info['demand']['seat_back_deg'])}°" if info["demand"].get("seat_back_deg") else "")
+        + ".</p>",
         f"<p class='verdict {'ok' if ok else 'bad'}'>Exit code {info['exit_code']}: {verdict}.</p>",
         f"<p>Solver: {html.escape(str(solver.get('status', '')))}: {html.escape(str(solver.get('message', '')))}"
         f"; {solver.get('iterations', 0)} iterations; run time {_num(info['run_time_s'])} s.</p>",

@@ -82,7 +82,11 @@ def demand_text(problem: Problem) -> str:
     g = d.sample(t)
     lines = [f"problem  {problem.name} ({problem.source})",
              f"machine  {problem.machine.name}",
-             f"demand   {d.duration_s:.2f} s, {len(d.t)} knots, {len(t)} samples at {problem.rate_hz:g} Hz"]
+             f"demand   {d.duration_s:.2f} s, {len(d.t)} points, {len(t)} samples at {problem.rate_hz:g} Hz"]
+    if problem.seat_back_deg:
+        lines.append(f"seat     reclined {problem.seat_back_deg:g}° (the demand's segments were along the body)")
+    if any(problem.point_m):
+        lines.append(f"point    {problem.point} {list(problem.point_m)} m from the gimbal centre")
     for i, axis in enumerate(("gx", "gy", "gz")):
         lines.append(f"  {axis}  {g[:, i].min():8.3f} .. {g[:, i].max():8.3f} g")
     return "\n".join(lines)
@@ -106,6 +110,7 @@ def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, o
         "demand": {
             "duration_s": problem.demand.duration_s,
             "samples": len(plan.t),
+            "seat_back_deg": problem.seat_back_deg,
             "feasible": not findings,
             "findings": [f.as_dict() for f in findings],
         },
