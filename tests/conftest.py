@@ -2,12 +2,19 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
+
+# In CI the property tests draw the same examples every run (a failure there is reproducible);
+# run locally, they search afresh each time.
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture(scope="session", autouse=True)
