@@ -259,9 +259,14 @@ def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data, f: Features = DEFAULT_FEATU
     g1 = cabin_g_of(x1, c)
     v = u / c.u_scale
     costs = {"tracking": simpson(error), "regularisation": c.reg * c.h * ca.dot(v, v)}  # g²·s
+    motion: dict[int, tuple[Any, Any]] = {}  # ω and the cross-coupled α at each point, built once
+
+    def motion_at(x: Any) -> tuple[Any, Any]:
+        return motion.setdefault(id(x), motion_of(x))
+
     if f.motion_costs:
-        costs["head rate"] = c.rate_weight * simpson(lambda x, ref: ca.sumsqr(motion_of(x)[0]))
-        costs["cross-coupling"] = c.coupled_weight * simpson(lambda x, ref: ca.sumsqr(motion_of(x)[1]))
+        costs["head rate"] = c.rate_weight * simpson(lambda x, ref: ca.sumsqr(motion_at(x)[0]))
+        costs["cross-coupling"] = c.coupled_weight * simpson(lambda x, ref: ca.sumsqr(motion_at(x)[1]))
     onsets = [onset_of(x, u, c) for x in (x0, xm, x1)]
     rows = (
         *(Row(f"{a}.onset", rate[i], -c.onset[i], c.onset[i], c.onset[i])
@@ -278,9 +283,9 @@ def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data, f: Features = DEFAULT_FEATU
         Row("pitch.jerk", u[2], -c.pitch_jerk, c.pitch_jerk, c.u_scale[2]),
     )
     if f.cabin_limits:  # |ω|² <= limit², at the midpoint and the end
-        motion = [motion_of(x) for x in (xm, x1)]
-        rows += (*(Row("cabin.rate", ca.sumsqr(w), -np.inf, c.max_rate**2) for w, _ in motion),
-                 *(Row("cabin.coupled", ca.sumsqr(a), -np.inf, c.max_coupled**2) for _, a in motion))
+        ends = [motion_at(x) for x in (xm, x1)]
+        rows += (*(Row("cabin.rate", ca.sumsqr(w), -np.inf, c.max_rate**2) for w, _ in ends),
+                 *(Row("cabin.coupled", ca.sumsqr(a), -np.inf, c.max_coupled**2) for _, a in ends))
     return Stage(costs, rows)
 
 
@@ -318,7 +323,6 @@ def declared(f: Features = DEFAULT_FEATURES) -> Declared:
 
 
 ROW_NAMES: tuple[str, ...] = declared().row_names  # of the default problem
-ROWS = len(ROW_NAMES)
 LIMIT_NAMES = frozenset(declared(Features(cabin_limits=True)).row_names)  # every limit a row can carry
 
 

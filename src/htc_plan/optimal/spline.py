@@ -222,7 +222,8 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     breaks them (the analytic plan's corner accelerations) leaves slacks at their bounds with the
     rows still broken."""
     tc = max(TRACK_TIME_S, TRACK_STEPS * h)
-    lim = {name: TRACK_SHARE * hi for name, (_, hi) in limits(m).items()}
+    bounds = limits(m)
+    lim = {name: TRACK_SHARE * hi for name, (_, hi) in bounds.items()}
     n = len(x) - 1
     c = np.empty((n + 3, NB))
     # the arm: speed and acceleration under jerk (second order)
@@ -240,7 +241,7 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     # roll and pitch: angle, rate and acceleration under jerk (third order)
     k1, k2, k3 = 3.0 / tc, 3.0 / tc**2, 1.0 / tc**3
     for cj, (chain, name) in enumerate(((ROLL, "roll"), (PITCH, "pitch")), start=1):
-        low, high = (TRACK_SHARE * b for b in limits(m)[f"{name}.angle"])
+        low, high = (TRACK_SHARE * b for b in bounds[f"{name}.angle"])
         amax, jmax = lim[f"{name}.acceleration"], lim[f"{name}.jerk"]
         pc, rc, ac = chain
         ref_p, ref_r, ref_a = np.clip(x[:, pc], low, high).tolist(), x[:, rc].tolist(), x[:, ac].tolist()
