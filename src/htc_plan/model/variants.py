@@ -1,0 +1,87 @@
+"""Machine variants: one limit or dimension of a machine changed by name, as `KEY=VALUE`.
+
+The keys are the names `verify` gives the limits (`pitch.acceleration`, `gz.onset`, `arm.speed`,
+...), plus the machine's dimensions (`arm.length_m`) and the two sides of each G range
+(`gz.max_g`, `gz.min_g`). Values are in the machine file's units (rad, rad/s, rad/s², rad/s³,
+g, g/s, m). Used by `plan --machine-limit` and by the studies' `--vary`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from .errors import ProblemError
+from .machine import AXES, JOINTS, Machine
+
+# key -> (part of the machine, its field, unit, lowest, highest allowed value)
+_JOINT_FIELDS = {"acceleration": ("max_acceleration", "rad/s²"), "jerk": ("max_jerk", "rad/s³")}
+_AXIS_FIELDS = {"onset": ("max_onset", "g/s"), "max_g": ("max_g", "g"), "min_g": ("min_g", "g")}
+
+
+def machine_keys() -> dict[str, str]:
+    """Every key a variant may change, with its unit."""
+    keys = {f"{j}.{k}": unit for j in JOINTS for k, (_, unit) in _JOINT_FIELDS.items()}
+    keys |= {"arm.speed": "rad/s", "arm.length_m": "m", "cabin.rate": "rad/s", "cabin.coupled": "rad/s²"}
+    keys |= {f"{a}.{k}": unit for a in AXES for k, (_, unit) in _AXIS_FIELDS.items()}
+    return keys
+
+
+def with_value(machine: Machine, key: str, value: float) -> Machine:
+    """The machine with `key` set to `value` (units of machine_keys()); ValueError names the rule."""
+    if key not in machine_keys():
+        raise ValueError(f"the key must be one of {', '.join(machine_keys())}")
+    if not math.isfinite(value):
+        raise ValueError("the value must be a finite number")
+    part, _, item = key.partition(".")
+    label = f"{machine.name} ({key}={value:g})"
+    if key == "arm.length_m":
+        if not 0.0 < value <= 1000.0:
+            raise ValueError("the arm length must be above 0 and at most 1000 m")
+        return replace(machine, arm_length_m=value, name=label)
+    if part == "cabin":
+        if value <= 0.0:
+            raise ValueError("a cabin limit must be positive")
+        field = {"rate": "max_rate", "coupled": "max_coupled"}[item]
+        return replace(machine, cabin=replace(machine.cabin, **{field: value}), name=label)
+    if part in JOINTS:
+        field = "max_speed" if item == "speed" else _JOINT_FIELDS[item][0]
+        if value < 0.0 or (value == 0.0 and item != "acceleration"):
+            raise ValueError("a joint limit must be positive")
+        joint = replace(getattr(machine, part), **{field: value})
+        return replace(machine, **{part: joint}, name=label)
+    axis = getattr(machine, part)
+    field = _AXIS_FIELDS[item][0]
+    new = replace(axis, **{field: value})
+    rest = 1.0 if part == "gz" else 0.0
+    if item == "onset" and value <= 0.0:
+        raise ValueError("an onset limit must be positive")
+    if item != "onset" and not new.min_g <= rest <= new.max_g:
+        raise ValueError(f"the range {new.min_g:g} .. {new.max_g:g} g must contain the at-rest load {rest:g} g")
+    return replace(machine, **{part: new}, name=label)
+
+
+def parse_assignment(text: str, option: str, many: bool = False) -> tuple[str, tuple[float, ...]]:
+    """`KEY=VALUE` (or `KEY=V1,V2,...` when many) from the command line; ProblemError naming the
+    option, the text and the rule."""
+    key, sep, values = text.partition("=")
+    key = key.strip()
+    if not sep or key not in machine_keys():
+        rule = f"must be KEY=VALUE with KEY one of {', '.join(machine_keys())}"
+        raise ProblemError("command line", option, text, rule)
+    try:
+        numbers = tuple(float(v) for v in values.split(",")) if many else (float(values),)
+    except ValueError:
+        rule = "the values must be numbers separated by commas" if many else "the value must be a number"
+        raise ProblemError("command line", option, text, rule) from None
+    return key, numbers
+
+
+def machine_variant(machine: Machine, assignments: list[tuple[str, float]], option: str) -> Machine:
+    """The machine with every (key, value) applied in turn; ProblemError naming the bad one."""
+    for key, value in assignments:
+        try:
+            machine = with_value(machine, key, value)
+        except ValueError as exc:
+            raise ProblemError("command line", option, f"{key}={value:g}", str(exc)) from None
+    return machine
