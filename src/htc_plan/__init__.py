@@ -13,14 +13,9 @@ Imports are deferred, so `import htc_plan` stays cheap.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-try:
-    __version__ = version("htc-plan")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0"
 
 if TYPE_CHECKING:
     from .checks.outcome import Outcome
@@ -29,6 +24,23 @@ if TYPE_CHECKING:
     from .model.plan import Plan
     from .model.problem import Problem
     from .planners.base import Hooks
+
+
+@cache
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version  # on demand: it costs ~20 ms
+
+    try:
+        return version("htc-plan")
+    except PackageNotFoundError:  # running from a source tree without installation
+        return "0.0.0"
+
+
+def __getattr__(name: str) -> str:
+    """htc_plan.__version__, read from the installed package's metadata on first use."""
+    if name == "__version__":
+        return _version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -22,7 +22,6 @@ import numpy as np
 
 import htc_plan as api
 
-from . import __version__
 from .checks.diagnose import diagnose
 from .checks.outcome import EXIT_INPUT, EXIT_LIMIT, EXIT_OK, Outcome, outcome
 from .checks.verify import Verification, deviations
@@ -72,9 +71,19 @@ def _add_planner_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
+class _Version(argparse.Action):
+    """--version, the package's metadata read only when asked for."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        parser.exit(message=f"htc-plan {api.__version__}\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="htc-plan", description="Plan and check human-centrifuge G profiles.")
-    p.add_argument("--version", action="version", version=f"htc-plan {__version__}")
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="verb", required=True)
     c = sub.add_parser("check", help="validate a problem and list what in its demand is infeasible")
     c.add_argument("file", help="problem .toml or demand .csv")

@@ -6,17 +6,19 @@ Loads are in units of g, positive as the pilot feels them; angles in rad; d in m
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
-import casadi as ca
 import numpy as np
-
-_CASADI = (ca.SX, ca.MX, ca.DM)
 
 
 def _lib(*args: Any) -> Any:
-    """casadi for symbolic arguments, numpy otherwise."""
-    return ca if any(isinstance(a, _CASADI) for a in args) else np
+    """casadi for symbolic arguments, numpy otherwise (casadi is not imported here: a casadi symbol
+    exists only once its caller has imported casadi)."""
+    ca = sys.modules.get("casadi")
+    if ca is not None and any(isinstance(a, (ca.SX, ca.MX, ca.DM)) for a in args):
+        return ca
+    return np
 
 
 def arm_frame_g(psi_d: Any, psi_dd: Any, d: float, g: float) -> tuple[Any, Any, float]:

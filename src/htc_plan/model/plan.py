@@ -62,11 +62,30 @@ class Plan:
 
     def to_csv_text(self, extra: dict[str, np.ndarray] | None = None) -> str:
         """The public columns, then any extra ones (name -> values on the plan's grid)."""
+        return self.to_csv_bytes(extra).decode("ascii")
+
+    def to_csv_bytes(self, extra: dict[str, np.ndarray] | None = None) -> bytes:
+        """As to_csv_text, encoded (ASCII): what plan.csv holds."""
         extra = extra or {}
         table = np.column_stack([self.table(), *extra.values()]) if extra else self.table()
+        return (",".join([*CSV_COLUMNS, *extra]) + "\n").encode("ascii") + csv_rows(table)
+
+
+def csv_rows(table: np.ndarray) -> bytes:
+    """The rows of a 2-D float table as CSV lines, each value in its shortest form that reads back
+    as the same float (orjson's float formatting, in C: about five times as fast as numpy.savetxt
+    for a large plan); a table with a NaN or an infinity is written by numpy.savetxt instead."""
+    table = np.ascontiguousarray(table, dtype=np.float64)
+    if table.size == 0:
+        return b""
+    if not np.isfinite(table).all():
         buf = io.StringIO()
-        np.savetxt(buf, table, delimiter=",", fmt="%.17g", header=",".join([*CSV_COLUMNS, *extra]), comments="")
-        return buf.getvalue()
+        np.savetxt(buf, table, delimiter=",", fmt="%.17g")
+        return buf.getvalue().encode("ascii")
+    import orjson
+
+    nested = orjson.dumps(table, option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
+    return nested[2:-2].replace(b"],[", b"\n") + b"\n"
 
 
 def make_plan(

@@ -54,7 +54,7 @@ def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: 
             suffix = ".failed"
     text = json.dumps(jsonable(info), indent=2, allow_nan=False)
     extra = extra_columns(plan, machine) if machine is not None else None
-    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_text(extra))
+    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_bytes(extra))
     write_atomic(out / f"summary{suffix}.json", text + "\n")
     if not suffix:  # a plan written in place: an earlier failed one beside it is stale now
         for stale in [out / "plan.failed.csv", out / "summary.failed.json", out / "report.failed.html",

@@ -3,24 +3,28 @@
 from __future__ import annotations
 
 import os
+import sys
 import time
 from types import TracebackType
-
-from rich.console import Console
 
 
 class Progress:
     """Shows the current stage and, during a solve, the iteration count and objective."""
 
     def __init__(self, quiet: bool = False) -> None:
-        self.console = Console(stderr=True)
-        self.enabled = self.console.is_terminal and not quiet and not os.environ.get("CI")
+        self.enabled = not quiet and not os.environ.get("CI") and sys.stderr.isatty()
+        self.console = None
+        if self.enabled:  # rich only for a terminal: importing it costs a command in a pipe time
+            from rich.console import Console
+
+            self.console = Console(stderr=True)
+            self.enabled = self.console.is_terminal
         self._status = None
         self._stage = ""
         self._start = time.perf_counter()
 
     def __enter__(self) -> Progress:
-        if self.enabled:
+        if self.enabled and self.console is not None:
             self._status = self.console.status("starting", spinner="dots")
             self._status.start()
         return self

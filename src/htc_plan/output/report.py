@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 
-from .. import __version__
+import htc_plan
+
 from ..checks.diagnose import Finding
 from ..checks.outcome import Outcome
 from ..checks.verify import LimitCheck, Verification, deviations
@@ -96,7 +97,7 @@ def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, o
     """The contents of summary.json (a public format: extend, never rename)."""
     plan, verification, findings = result.plan, result.verification, result.findings
     return {
-        "htc_plan_version": __version__,
+        "htc_plan_version": htc_plan.__version__,
         "problem": problem.source,
         "name": problem.name,
         "machine": problem.machine.name,

@@ -29,7 +29,6 @@ import time
 from dataclasses import replace
 
 import numpy as np
-from scipy.special import ellipkinc
 
 from ..checks.verify import verify
 from ..model.kinematics import arm_frame_g
@@ -37,8 +36,6 @@ from ..model.machine import Machine
 from ..model.plan import Plan, SolverReport, make_plan
 from ..model.problem import Problem
 from .base import Hooks
-
-K_M1 = float(ellipkinc(np.pi / 2, -1.0))  # quarter period of sn(u, m = -1), 1.31103
 
 
 def arm_k(g_ref: np.ndarray, d: float, g: float) -> np.ndarray:
@@ -101,6 +98,8 @@ def sn_series(u: np.ndarray | float) -> np.ndarray | float:
 
 def arm_elliptic(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Arm speed and acceleration by the paper's Jacobi-elliptic method (6.10-6.12)."""
+    from scipy.special import ellipkinc  # only here: importing scipy.special costs ~0.3 s
+
     w = np.empty_like(k)
     w[0] = k[0] ** 0.25
     for i in range(1, len(k)):

@@ -1,0 +1,59 @@
+"""A command that answers at once: what each verb imports, and the fast plan CSV writer."""
+
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from htc_plan.model.plan import csv_rows
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+HEAVY = ("matplotlib", "casadi", "scipy.special")
+
+
+def imported_after(code: str) -> set[str]:
+    """The heavy modules present in sys.modules after running code in a fresh interpreter."""
+    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(res.stdout.split())
+
+
+def test_importing_the_command_imports_no_heavy_module():
+    assert imported_after("import htc_plan.cli") == set()
+
+
+def test_check_imports_no_heavy_module():
+    code = ("import contextlib, io, htc_plan.cli as c\nwith contextlib.redirect_stdout(io.StringIO()):\n"
+            f"    c.main(['check', {str(PROBLEMS / 'paper-verification.toml')!r}])")
+    assert imported_after(code) == set()
+
+
+def test_plan_without_figures_imports_neither_matplotlib_nor_scipy_special(tmp_path):
+    """The analytic planner (its default arm mode) needs neither; the optimal one needs casadi."""
+    problem = str(PROBLEMS / "paper-verification.toml")
+    code = ("import contextlib, io, htc_plan.cli as c\nwith contextlib.redirect_stdout(io.StringIO()):\n"
+            f"    c.main(['plan', {problem!r}, '--method', 'analytic', '--out', {str(tmp_path)!r}])")
+    assert imported_after(code) == set()
+    code = code.replace("'--method', 'analytic', ", "")
+    assert imported_after(code) == {"casadi"}
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_csv_rows_read_back_exactly(seed):
+    rng = np.random.default_rng(seed)
+    table = rng.standard_normal((50, 7)) * 10.0 ** rng.integers(-300, 300, (50, 7))
+    table[0] = [0.0, -0.0, 1.0, 5e-324, 1e300, 0.1, 123456789012345678.0]
+    text = csv_rows(table).decode()
+    assert text.endswith("\n") and text.count("\n") == 50
+    back = np.array([[float(x) for x in line.split(",")] for line in text.splitlines()])
+    assert np.array_equal(back, table) and np.array_equal(np.signbit(back), np.signbit(table))
+
+
+def test_csv_rows_with_a_nan_falls_back_to_savetxt():
+    table = np.array([[1.0, np.nan], [np.inf, 2.5]])
+    buf = io.StringIO()
+    np.savetxt(buf, table, delimiter=",", fmt="%.17g")
+    assert csv_rows(table).decode() == buf.getvalue()
