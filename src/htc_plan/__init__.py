@@ -8,6 +8,11 @@ The Python API, the one the `htc-plan` command uses::
     result = htc_plan.judge(plan, problem)           # verification, success, exit code
     htc_plan.write_outputs("out", problem, result)   # plan.csv and summary.json
 
+Many plans at once, on dask (a list of row dicts, or a pandas DataFrame with as_frame=True)::
+
+    rows = htc_plan.batch(["problems"], "out/library", vary=[("pitch.acceleration", (6, 8, 10))])
+    frame = htc_plan.envelope(htc_plan.EnvelopeSpec(axes=("gz", "gx")), "out/envelope", as_frame=True)
+
 Imports are deferred, so `import htc_plan` stays cheap.
 """
 
@@ -85,3 +90,46 @@ def write_outputs(folder: str | Path, problem: Problem, result: Outcome, run_tim
     out.mkdir(parents=True, exist_ok=True)
     return write(out, result.plan, summary(problem, result, run_time_s), replace_good or result.success,
                  problem.machine)
+
+
+def batch(items: list[str | Path], out: str | Path, method: str | None = None,
+          vary: tuple[tuple[str, tuple[float, ...]], ...] = (), as_frame: bool = False,
+          **engine: object) -> object:
+    """Plan every problem file named (paths, globs, folders), on every machine variant of `vary`,
+    as dask tasks (engine: workers=N, scheduler="tcp://...", time_limit_s=S); outputs under
+    out/<name>/ and out/batch.csv. Returns the rows (dicts, or a DataFrame); raises ProblemError
+    naming the first bad input file."""
+    from .model.errors import ProblemError
+    from .study.run import batch as run
+
+    rows, bad = run(items, out, method, tuple(vary), **engine)  # type: ignore[arg-type]
+    if bad:
+        raise ProblemError("batch", "", "", "; ".join(bad))
+    return _frame(rows) if as_frame else rows
+
+
+def envelope(spec: object, out: str | Path, machine: Machine | None = None, method: str | None = None,
+             vary: tuple[tuple[str, tuple[float, ...]], ...] = (), as_frame: bool = False,
+             **engine: object) -> object:
+    """A machine's flight envelope over an EnvelopeSpec's grid (levels x onset rates per axis), as
+    dask tasks; outputs under out/. Returns the rows (dicts, or a DataFrame)."""
+    from .study.run import envelope as run
+
+    rows = run(spec, out, machine, method, tuple(vary), **engine)  # type: ignore[arg-type]
+    return _frame(rows) if as_frame else rows
+
+
+def _frame(rows: list[dict[str, object]]) -> object:
+    try:
+        import pandas
+    except ImportError:
+        raise ImportError("as_frame=True needs pandas (pip install pandas); the rows are plain dicts") from None
+    return pandas.DataFrame(rows)
+
+
+def __getattr__(name: str) -> object:
+    if name == "EnvelopeSpec":
+        from .study.envelope import EnvelopeSpec
+
+        return EnvelopeSpec
+    raise AttributeError(name)

@@ -44,6 +44,7 @@ from .output.report import (
     vestibular_text,
 )
 from .planners.base import Hooks
+from .study import cli as study_cli
 
 
 def _print(text: str = "") -> None:
@@ -116,6 +117,7 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--compare", action="store_true", help="run every planner and compare them")
     rp.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
     _add_planner_options(rp)
+    study_cli.add_parsers(sub, _methods())
     return p
 
 
@@ -138,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_report(args)
         if args.verb == "verify":
             return cmd_verify(args)
+        if args.verb == "batch":
+            return study_cli.cmd_batch(args, _print)
+        if args.verb == "envelope":
+            return study_cli.cmd_envelope(args, _print)
         return cmd_plan(args)
     except ProblemError as exc:
         print(f"htc-plan: {exc.line()}", file=sys.stderr)
