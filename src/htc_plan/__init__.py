@@ -41,10 +41,15 @@ def _version() -> str:
         return "0.0.0"
 
 
-def __getattr__(name: str) -> str:
-    """htc_plan.__version__, read from the installed package's metadata on first use."""
+def __getattr__(name: str) -> object:
+    """htc_plan.__version__, read from the installed package's metadata on first use; and
+    htc_plan.EnvelopeSpec (the studies' envelope grid), imported on first use."""
     if name == "__version__":
         return _version()
+    if name == "EnvelopeSpec":
+        from .study.envelope import EnvelopeSpec
+
+        return EnvelopeSpec
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -125,11 +130,3 @@ def _frame(rows: list[dict[str, object]]) -> object:
     except ImportError:
         raise ImportError("as_frame=True needs pandas (pip install pandas); the rows are plain dicts") from None
     return pandas.DataFrame(rows)
-
-
-def __getattr__(name: str) -> object:
-    if name == "EnvelopeSpec":
-        from .study.envelope import EnvelopeSpec
-
-        return EnvelopeSpec
-    raise AttributeError(name)
