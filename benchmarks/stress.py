@@ -1,6 +1,7 @@
 """Stress run: plan many seeded random demands, feasible and not, and count how many succeeded,
 how many failed with a reason, how many plans marked successful broke a limit on the output grid
-(which must be 0), how often the banded solver handed a demand to IPOPT, and the planning times.
+(which must be 0), by verify and by the independent checker of the tests (tests/oracle.py, which
+judges the angle columns alone), how often the banded solver handed a demand to IPOPT, and the planning times.
 
     python benchmarks/stress.py [--count 1000] [--seed 7] [--generator mixed|ramps] [--compare-ipopt 200]
 
@@ -15,8 +16,10 @@ from __future__ import annotations
 import argparse
 import collections
 import platform
+import sys
 import time
 from datetime import date
+from pathlib import Path
 
 import numpy as np
 
@@ -26,6 +29,9 @@ from htc_plan.model.demand import Segment, demand_from_segments
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Method, Problem
 from htc_plan.planners.base import planner
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from oracle import judge_plan, read_limits  # noqa: E402  (the tests' independent checker)
 
 RANGES = {"gx": (-8.0, 8.0), "gy": (-4.0, 4.0), "gz": (-3.0, 12.0)}
 
@@ -76,9 +82,10 @@ def main() -> None:
     infeasible = sum(bool(diagnose(p)) for p in problems)
     print(f"# {date.today()} · {platform.machine()} · generator {args.generator} · seed {args.seed} · "
           f"{args.count} demands, {infeasible} of them infeasible before planning\n")
-    print("| method | succeeded | failed with a reason | successful but broke a limit | handed to IPOPT | "
-          "median s | 90th s | 99th s | max s |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| method | succeeded | failed with a reason | successful but broke a limit | ... by the oracle | "
+          "handed to IPOPT | median s | 90th s | 99th s | max s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    limits = read_limits()
     objectives: dict[str, float] = {}
     slow: list[tuple[float, str, list[str]]] = []
     for method in args.methods:
@@ -100,14 +107,19 @@ def main() -> None:
             if plan.solver.success:
                 counts["success"] += 1
                 counts["broke"] += not ok
+                found = judge_plan(plan, limits)
+                counts["oracle"] += bool(found)
+                if found:
+                    print(f"oracle: {method} {p.name}: " + "; ".join(map(str, found[:3])), file=sys.stderr)
             else:
                 counts["failed"] += 1
                 reasons[plan.solver.message.split(":")[0].split(";")[-1].strip()[:60]] += 1
         q = np.percentile(times, [50, 90, 99])
-        print(f"| {method} | {counts['success']} | {counts['failed']} | {counts['broke']} | {counts['handed']} | "
+        print(f"| {method} | {counts['success']} | {counts['failed']} | {counts['broke']} | {counts['oracle']} | "
+              f"{counts['handed']} | "
               f"{q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {max(times):.2f} |")
         for reason, n in reasons.most_common(4):
-            print(f"|  | | {n}: {reason} | | | | | | |")
+            print(f"|  | | {n}: {reason} | | | | | | | |")
         if counts["handed"]:
             why = ", ".join(f"{n} {status}" for status, n in handed_over.most_common())
             print(f"\n{method}: the banded solver handed {counts['handed']} demands to IPOPT ({why})\n")

@@ -6,6 +6,7 @@ import numpy as np
 from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from oracle import judge_plan
 
 from htc_plan.checks.verify import verify
 from htc_plan.model.demand import Demand
@@ -84,8 +85,10 @@ EXAMPLES = int(os.environ.get("HTC_PLAN_EXAMPLES", 8))  # more for a local soak 
 @given(levels(4, 3, (-1.0, 7.0)), levels(4, 3, (-1.0, 7.0)), st.floats(0.5, 30.0), st.floats(0.5, 3.0))
 def test_limits_hold_at_200_hz_on_random_demands(start, level, onset, hold):
     """Random demands, feasible or not (fast onsets, |G| < 1, Gz sign changes): a plan marked
-    successful keeps every limit on the output grid."""
+    successful keeps every limit on the output grid, by verify and by the independent checker of
+    its angle columns (tests/oracle.py)."""
     plan = plan_optimal(step_problem(start, level, onset, hold, first_hold=1.0))
     v = verify(plan, M)
     assert plan.solver.success, plan.solver.message
     assert v.ok, [c.name for c in v.violated]
+    assert judge_plan(plan) == [], [str(f) for f in judge_plan(plan)]

@@ -15,6 +15,7 @@ import pytest
 from helpers import levels, step_problem
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from oracle import judge_plan
 
 from htc_plan.checks.verify import verify
 from htc_plan.model.demand import Demand
@@ -112,12 +113,16 @@ def test_plan_csv_round_trip(tmp_path):
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(levels(6, 4, (-2.0, 9.0)), levels(6, 4, (-2.0, 9.0)), st.floats(0.5, 30.0), st.floats(0.3, 2.0))
 def test_no_plan_marked_successful_breaks_a_limit(start, level, onset, hold):
-    """For random demands, feasible or not, every planner's success flag is honest."""
+    """For random demands, feasible or not, every planner's success flag is honest: by verify, and
+    by the independent checker that judges the angle columns alone (tests/oracle.py; the limited
+    planner's plans in tests/test_oracle_limited.py)."""
     p = step_problem(start, level, onset, hold)
     for planner in (plan_analytic, plan_limited, plan_optimal):
         plan = planner(p)
         if plan.solver.success:
             assert verify(plan, M).ok, (planner.__name__, [c.name for c in verify(plan, M).violated])
+            if planner is not plan_limited:
+                assert judge_plan(plan) == [], (planner.__name__, [str(f) for f in judge_plan(plan)])
 
 
 def test_a_later_successful_plan_clears_a_stale_failed_one(tmp_path):
