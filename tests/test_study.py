@@ -196,3 +196,9 @@ def test_the_python_api_returns_rows(tmp_path):
     cells = htc_plan.envelope(htc_plan.EnvelopeSpec(levels_g=(3.0,), onsets_g_per_s=(1.0,), hold_s=0.5),
                               tmp_path / "env", workers=0)
     assert cells[0]["axis"] == "gz" and cells[0]["level_g"] == 3.0
+
+
+def test_a_plan_out_of_time_is_a_timed_out_row(tmp_path):
+    folder = _files(tmp_path / "in", {"slow": 3.0})
+    rows, _ = batch([folder], tmp_path / "out", "optimal", time_limit_s=1e-3, workers=0)
+    assert rows[0]["verdict"] == "timed out" and rows[0]["exit_code"] == 1 and "WallTime" in rows[0]["reason"]

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..model.errors import ProblemError
@@ -86,12 +88,24 @@ def _close(rows: list[dict[str, object]], out: Path, quiet: bool, printer) -> No
     printer(f"table: {out / 'batch.csv'}, report: {out / 'report.html'}")
 
 
+@contextmanager
+def _interruptible(out: Path) -> Iterator[None]:
+    """Ctrl-C (or a kill) during a study: the plans finished so far stay, and a re-run resumes."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        print(f"htc-plan: interrupted; the plans finished so far are in {out}: the same command "
+              "with the same --out plans only the rest", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
 def cmd_batch(args: argparse.Namespace, printer) -> int:  # noqa: ANN001
     from .run import batch
 
     engine = _engine(args)
     vary = _vary(args)
-    rows, bad = batch(args.files, args.out, args.method, vary, **engine)
+    with _interruptible(args.out):
+        rows, bad = batch(args.files, args.out, args.method, vary, **engine)
     for line in bad:
         print(f"htc-plan: {line}", file=sys.stderr)
     _close(rows, args.out, args.quiet, printer)
@@ -141,7 +155,8 @@ def cmd_envelope(args: argparse.Namespace, printer) -> int:  # noqa: ANN001
     machine = find_machine(name, where if not args.machine else None, str(args.study or "command line"),
                            "machine") if name else default_machine()
     vary = (*vary, *_vary(args))
-    rows = envelope(spec, args.out, machine, args.method, vary, **engine)
+    with _interruptible(args.out):
+        rows = envelope(spec, args.out, machine, args.method, vary, **engine)
     _close(rows, args.out, args.quiet, printer)
     failed = [r for r in rows if r.get("verdict") in ("error", "violated")]
     return EXIT_LIMIT if failed else EXIT_OK

@@ -13,7 +13,7 @@ from .envelope import NATO_LEVEL_G, NATO_ONSET_G_PER_S
 Row = dict[str, object]
 ERROR = "max_error_g_magnitude_g"
 VERDICT_COLOURS = {"ok": "#2a9d4b", "infeasible": "#e9a23b", "violated": "#d62728", "solver failed": "#9467bd",
-                   "error": "#444444"}
+                   "timed out": "#8c564b", "error": "#444444"}
 CAUSE_COLOURS = ["#e9a23b", "#d62728", "#1f77b4", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
                  "#17becf", "#ff9896"]  # no green: green is "flies"
 

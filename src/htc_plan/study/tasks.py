@@ -99,7 +99,9 @@ def _outcome_columns(result) -> dict[str, object]:  # noqa: ANN001
     elif v.violated:
         verdict, reason = "violated", "breaks " + ", ".join(c.name for c in v.violated)
     else:
-        verdict, reason = "solver failed", f"solver: {result.plan.solver.status}"
+        status = str(result.plan.solver.status)
+        verdict = "timed out" if "WallTime" in status or "time" in status.lower() else "solver failed"
+        reason = f"solver: {status}"
     errors = {e.axis: e.max for e in v.tracking}
     return {
         "method": result.plan.method,
