@@ -31,6 +31,8 @@ from .model.errors import ProblemError
 from .model.machine import Machine, default_machine, find_machine
 from .model.plan import Plan, achieved_g, read_plan_csv
 from .model.problem import SOLVERS, WARM_STARTS, Method, Problem
+from .model.variants import machine_variant, parse_assignment
+from .output.costs import sensitivity_text
 from .output.files import jsonable, write_atomic, write_outputs
 from .output.progress import Progress
 from .output.report import (
@@ -70,6 +72,14 @@ def _add_planner_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=float, metavar="S", help="wall-time limit of the optimal planner (s)")
     p.add_argument("--verbose", action="store_true", help="show the solver's iterations")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--machine-limit", action="append", default=[], metavar="KEY=VALUE",
+                   help="plan for the machine with this limit changed (repeatable), e.g. pitch.acceleration=10")
+
+
+def _add_sensitivity_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sensitivity", nargs="?", const="resolve", choices=("predict", "resolve"),
+                   help="what each binding limit costs, 10 %% more of it: predicted from the optimal plan's "
+                        "multipliers, and re-solved (the default; 'predict': no re-solves)")
 
 
 class _Version(argparse.Action):
@@ -96,6 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
     pl.add_argument("--plot", action="store_true", help="also write the figures (PNG) to --out")
     _add_planner_options(pl)
+    _add_sensitivity_option(pl)
     cp = sub.add_parser("compare", help="run every planner on a problem and tabulate them side by side")
     cp.add_argument("file", help="problem .toml or demand .csv")
     cp.add_argument("--out", type=Path, help="folder for each plan and compare.json")
@@ -118,6 +129,7 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
     _add_planner_options(rp)
     study_cli.add_parsers(sub, _methods())
+    _add_sensitivity_option(rp)
     return p
 
 
@@ -190,7 +202,30 @@ def _load(args: argparse.Namespace) -> Problem:
         if args.max_iter < 1:
             raise ProblemError("command line", "--max-iter", args.max_iter, "must be at least 1")
         changes["max_iter"] = args.max_iter
-    return problem.with_settings(**changes) if changes else problem
+    problem = problem.with_settings(**changes) if changes else problem
+    if args.machine_limit:
+        pairs = [parse_assignment(text, "--machine-limit") for text in args.machine_limit]
+        machine = machine_variant(problem.machine, [(k, v[0]) for k, v in pairs], "--machine-limit")
+        problem = replace(problem, machine=machine)
+    if getattr(args, "sensitivity", None) and problem.settings.method != Method.OPTIMAL:
+        raise ProblemError("command line", "--sensitivity", problem.settings.method,
+                           "needs the optimal planner (its multipliers)")
+    return problem
+
+
+def _machine_variant(args: argparse.Namespace) -> dict[str, float]:
+    """summary.json's machine_variant: each --machine-limit KEY=VALUE (validated by _load)."""
+    return {k: v[0] for k, v in (parse_assignment(t, "--machine-limit") for t in args.machine_limit)}
+
+
+def _sensitivity(args: argparse.Namespace, solved: list, progress: Progress) -> list[dict] | None:  # noqa: ANN001
+    """The --sensitivity records of the optimal plan (ranked), or None unless asked for."""
+    if not getattr(args, "sensitivity", None) or not solved:
+        return None
+    from .optimal.sensitivity import sensitivities
+
+    found = sensitivities(solved[-1], re_solve=args.sensitivity == "resolve", on_stage=progress.stage)
+    return [s.as_dict() for s in found]
 
 
 @dataclass(frozen=True)
@@ -214,12 +249,12 @@ class Run:
 
 
 def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  # noqa: ANN001
-                progress: Progress | None = None) -> Run:
+                progress: Progress | None = None, on_result=None) -> Run:  # noqa: ANN001
     start = time.perf_counter()
     if progress is not None:
         progress.stage(f"{problem.name}: {method}")
     hooks = Hooks(on_iteration=progress.iteration if progress is not None and progress.enabled else None,
-                  on_log=_print if verbose else None, verbose=verbose)
+                  on_log=_print if verbose else None, verbose=verbose, on_result=on_result)
     plan = api.plan(problem, method, hooks)
     result = outcome(plan, problem.machine, findings)
     return Run(result, summary(problem, result, time.perf_counter() - start))
@@ -258,8 +293,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.out is not None:
         _check_writable(args.out)
     findings = diagnose(problem)
+    solved: list = []
     with Progress(args.quiet or args.verbose) as progress:
-        out = run_planner(problem, problem.settings.method, findings, _verbose(args), progress)
+        out = run_planner(problem, problem.settings.method, findings, _verbose(args), progress, solved.append)
+        costs = _sensitivity(args, solved, progress)
+        out.info["machine_variant"] = _machine_variant(args)
+        if costs is not None:
+            out.info["sensitivity"] = costs
         if args.plot:
             progress.stage("figures")
             pngs = figure_pngs(out, problem)
@@ -268,7 +308,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.plot:
             _write_pngs(args.out, pngs, suffix)
     if not args.quiet:
-        _print_plan(problem, out.plan, out.verification, findings)
+        _print_plan(problem, out.plan, out.verification, findings, costs)
     return out.code
 
 
@@ -300,10 +340,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     findings = diagnose(problem)
     methods = _methods() if args.compare else [problem.settings.method]
     main_method = "optimal" if args.compare else problem.settings.method
+    solved: list = []
     with Progress(args.quiet or args.verbose) as progress:
-        outcomes = {m: run_planner(problem, m, findings, _verbose(args), progress) for m in methods}
-        progress.stage("figures")
+        outcomes = {m: run_planner(problem, m, findings, _verbose(args), progress,
+                                   solved.append if m == main_method else None) for m in methods}
         main = outcomes[main_method]
+        costs = _sensitivity(args, solved, progress)
+        main.info["machine_variant"] = _machine_variant(args)
+        if costs is not None:
+            main.info["sensitivity"] = costs
+        progress.stage("figures")
         pngs = figure_pngs(main, problem)
         rows = None
         if args.compare:
@@ -317,7 +363,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         if rows:
             _print(compare_table(rows))
         else:
-            _print_plan(problem, main.plan, main.verification, findings)
+            _print_plan(problem, main.plan, main.verification, findings, costs)
         _print(f"report: {report}")
     return main.code
 
@@ -333,6 +379,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         outcomes = {m: run_planner(problem, m, findings, _verbose(args), progress) for m in _methods()}
         for label, varied in variants.items():
             outcomes[label] = run_planner(varied, "optimal", findings, _verbose(args), progress)
+        for o in outcomes.values():
+            o.info["machine_variant"] = _machine_variant(args)
     rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
     if args.out is not None:
         for m, o in outcomes.items():
@@ -351,9 +399,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return outcomes["optimal"].code
 
 
-def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN001
+def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | None = None) -> None:  # noqa: ANN001
     seat = f", seat reclined {problem.seat_back_deg:g}°" if problem.seat_back_deg else ""
     _print(f"{problem.name}: method {plan.method}, {len(plan.t)} samples at {problem.rate_hz:g} Hz{seat}")
+    if problem.machine.name != default_machine().name or "=" in problem.machine.name:
+        _print(f"machine: {problem.machine.name}")
     if plan.solver is not None:
         s = plan.solver
         _print(f"solver: {s.status} ({s.message}); {s.iterations} iterations, "
@@ -364,6 +414,8 @@ def _print_plan(problem: Problem, plan: Plan, v, findings) -> None:  # noqa: ANN
     if findings:
         _print(findings_text(findings))
     _print(limit_table(v))
+    if costs is not None:
+        _print(sensitivity_text(costs))
     _print(tracking_table(v))
     devs = deviations(plan, v)
     for d in sorted(devs, key=lambda d: -max(d.max_error.values()))[:5]:

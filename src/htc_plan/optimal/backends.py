@@ -46,6 +46,23 @@ class Task:
 
 
 @dataclass(frozen=True)
+class Duals:
+    """The multipliers of the declared limit rows at a solve's point (scaled rows, each divided by
+    its scale as the solvers see it): low and high (N, rows), both >= 0, of the rows' lower and
+    upper bounds. Every row belongs to one interval, so the whole problem's multipliers are these
+    arrays; a limit's multiplier is the sum over its rows."""
+
+    low: np.ndarray
+    high: np.ndarray
+    source: str  # the solver that computed them: "banded", "ipopt" or "fatrop"
+
+    @staticmethod
+    def of_signed(lam: np.ndarray, source: str) -> Duals:
+        """From casadi's signed lam_g (N, rows): positive where an upper bound is active."""
+        return Duals(np.maximum(-lam, 0.0), np.maximum(lam, 0.0), source)
+
+
+@dataclass(frozen=True)
 class Solution:
     """A solve's point in physical units and how it ended."""
 
@@ -58,6 +75,7 @@ class Solution:
     y: np.ndarray | None = None  # the spline coefficients (scaled), where the back-end has them
     resume: np.ndarray | None = None  # where another solver may go on from (banded: y, or its start)
     detail: str = ""  # the solver's own word for a status htc_plan does not name
+    duals: Duals | None = None  # the limit rows' multipliers, where the solver hands them back
 
     @property
     def converged(self) -> bool:
@@ -128,6 +146,7 @@ class _Nlpsol:
         self.fn = ca.nlpsol("htc", str(solver), {"x": nlp.w, "p": nlp.par, "f": nlp.f, "g": nlp.g}, opts)
         self.verbose = o.verbose
         self.detail = ""
+        self.lam_g = np.zeros(0)  # the last solve's constraint multipliers (casadi's sign convention)
         self.n_vars, self.n_cons = int(nlp.w.shape[0]), int(nlp.g.shape[0])
 
     def __call__(self, task: Task, w0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
@@ -146,6 +165,7 @@ class _Nlpsol:
         stats = dict(self.fn.stats())
         status = SolverStatus.of(stats)
         self.detail = str(stats.get("return_status", "")) if status is SolverStatus.OTHER else ""
+        self.lam_g = np.asarray(res["lam_g"], dtype=float).ravel()
         return (np.asarray(res["x"]).ravel(), float(res["f"]), status,
                 int(stats.get("iter_count", 0) or 0), time.perf_counter() - start)
 
@@ -160,6 +180,7 @@ class Shooting:
                      "ng": [declared(features(m, terms)).rows] * n + [0]}
         self.nlpsol = _Nlpsol(nlp, o.solver, o, structure)
         self.xs, self.us = state_scale(m), control_scale(m)
+        self.options = o
         self.n_vars, self.n_cons = self.nlpsol.n_vars, self.nlpsol.n_cons
 
     def solve(self, task: Task, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> Solution:
@@ -172,7 +193,9 @@ class Shooting:
         lbg, ubg = np.tile(np.concatenate([gap, lo]), n), np.tile(np.concatenate([gap, hi]), n)
         w, f, status, iters, secs = self.nlpsol(task, w0, lbx, ubx, lbg, ubg)
         xs, us = shooting.unpack_variables(w, n, self.xs, self.us)
-        return Solution(xs, us, f, status, iters, secs, detail=self.nlpsol.detail)
+        lam = self.nlpsol.lam_g.reshape(n, -1)[:, NX:]  # each interval: its gap rows, then the limit rows
+        return Solution(xs, us, f, status, iters, secs, detail=self.nlpsol.detail,
+                        duals=Duals.of_signed(lam, str(self.options.solver)))
 
 
 class Banded:
@@ -195,6 +218,8 @@ class Banded:
         res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
                         tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
         sol = self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start)
+        if res.point is not None:
+            sol = replace(sol, duals=Duals(res.point.lam_l, res.point.lam_u, "banded"))
         lost = res.status in (SolverStatus.DIVERGING, SolverStatus.INVALID_NUMBER) or not np.all(np.isfinite(res.y))
         return replace(sol, resume=y0.copy() if lost else sol.y)  # from a diverged point, go on from the start
 
@@ -209,7 +234,9 @@ class Banded:
         lbx[:fixed] = ubx[:fixed] = y[:fixed]
         lo, hi = bounds(task.k, factors, f=task.features)
         w, f, status, iters, secs = nlpsol(task, y, lbx, ubx, np.tile(lo, task.grid.n), np.tile(hi, task.grid.n))
-        return replace(self._solution(w, f, status, iters, secs), detail=nlpsol.detail)
+        lam = nlpsol.lam_g.reshape(task.grid.n, -1)
+        return replace(self._solution(w, f, status, iters, secs), detail=nlpsol.detail,
+                       duals=Duals.of_signed(lam, "ipopt"))
 
     def _solution(self, y: np.ndarray, f: float, status: SolverStatus, iters: int, secs: float) -> Solution:
         xs, us = spline.states_and_inputs(self.m, y.reshape(-1, spline.NB), self.grid.h)

@@ -303,6 +303,7 @@ class Declared:
     bounds: ca.Function  # k -> scaled (low, high) of every row
     scales: ca.Function  # k -> each row's scale
     costs: ca.Function  # (x0, u, x1, p, k) -> each cost term
+    values: ca.Function  # (x0, u, x1, p, k) -> every scaled row (each divided by its scale)
 
     @property
     def rows(self) -> int:
@@ -319,7 +320,8 @@ def declared(f: Features = DEFAULT_FEATURES) -> Declared:
         ca.Function("bounds", [k], [ca.vertcat(*(r.low / r.scale for r in s.rows)),
                                     ca.vertcat(*(r.high / r.scale for r in s.rows))]),
         ca.Function("scales", [k], [ca.vertcat(*(r.scale for r in s.rows))]),
-        ca.Function("costs", [x0, u, x1, p, k], [ca.vertcat(*s.costs.values())]))
+        ca.Function("costs", [x0, u, x1, p, k], [ca.vertcat(*s.costs.values())]),
+        ca.Function("values", [x0, u, x1, p, k], [scaled_rows(s)]))
 
 
 ROW_NAMES: tuple[str, ...] = declared().row_names  # of the default problem

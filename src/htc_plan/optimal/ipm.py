@@ -76,6 +76,7 @@ class IpmResult:
     primal_infeasibility: float
     dual_infeasibility: float
     complementarity: float
+    point: Point | None = None  # the last point with its slacks and bound multipliers (scaled rows)
 
     @property
     def success(self) -> bool:
@@ -324,4 +325,4 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
             status = SolverStatus.INVALID_NUMBER
             break
         pt = moved
-    return IpmResult(pt.y, status, it, f, p_inf, d_inf, c_inf)
+    return IpmResult(pt.y, status, it, f, p_inf, d_inf, c_inf, pt)

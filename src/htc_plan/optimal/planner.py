@@ -78,6 +78,20 @@ class Handover:
 
 
 @dataclass(frozen=True)
+class Solved:
+    """What the kept plan rests on: the problem and grid it was solved on, the task (data, demand,
+    initial state), the solve (with the limit rows' multipliers where the solver gives them) and
+    the factors its limits were tightened by. Handed to Hooks.on_result, for the sensitivity."""
+
+    problem: Problem
+    grid: Grid
+    task: Task
+    solution: Solution
+    factors: Mapping[str, float]
+    plan: Plan
+
+
+@dataclass(frozen=True)
 class _Attempt:
     """One solve and what it gives on the output grid."""
 
@@ -178,7 +192,10 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     chosen = kept or best
     settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": str(s.solver),
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
-    return make_plan(t_out, chosen.plan.joints, run.g_ref, m, "optimal", report, settings, problem.point_m)
+    plan = make_plan(t_out, chosen.plan.joints, run.g_ref, m, "optimal", report, settings, problem.point_m)
+    if hooks.on_result is not None:
+        hooks.on_result(Solved(problem, grid, task, chosen.sol, dict(factors), plan))
+    return plan
 
 
 def _keep_warm_start(run: _Run, u_guess: np.ndarray, best: _Attempt) -> _Attempt | None:

@@ -6,6 +6,7 @@ import base64
 import html
 import math
 
+from .costs import verb
 from .report import fmt_windows
 
 STYLE = """
@@ -76,6 +77,31 @@ def vestibular_table(info: dict) -> str:
             f"{_num(th.get('acceleration_deg_per_s2', 0))} °/s² (typical canal perception thresholds).</p>")
 
 
+def sensitivity_section(info: dict) -> str:
+    """What each binding limit costs (summary.json's `sensitivity`, ranked): empty unless computed."""
+    records = info.get("sensitivity")
+    if records is None:
+        return ""
+    if not records:
+        return "<h2>What each limit costs</h2><p>No limit binds.</p>"
+    rows = []
+    for r in records:
+        p, s = r.get("predicted") or {}, r.get("resolved") or {}
+        cells = [f"{html.escape(verb(r))} {html.escape(r['key'])}",
+                 f"{_num(r['value'])} → {_num(r['changed_value'])} {html.escape(r['unit'])}",
+                 f"{_num(r['now_max_error_g'])} ({html.escape(r['now_max_error_axis'])})",
+                 _num(p.get("max_error_g", math.nan)), _num(s.get("max_error_g", math.nan)),
+                 _num(r["now_objective"]), _num(p.get("objective", math.nan)), _num(s.get("objective", math.nan))]
+        rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    sources = html.escape(", ".join(sorted({r["multipliers"] for r in records})))
+    return ("<h2>What each limit costs</h2><p>Each binding limit raised by 10 % (a G range's bottom "
+            f"lowered), largest gain first. Predicted to first order from the optimal plan's multipliers "
+            f"({sources}); re-solved: the optimal planner run afresh on the changed machine. Objective in "
+            "g²·s, errors in g.</p><table id='sensitivity'><tr><th>change</th><th>limit</th>"
+            "<th>max error now</th><th>predicted</th><th>re-solved</th><th>objective now</th><th>predicted</th>"
+            "<th>re-solved</th></tr>" + "".join(rows) + "</table>")
+
+
 def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None = None) -> str:
     """The report page: verdict, demand findings, deviations, limit and tracking tables, figures."""
     ok = info["success"]
@@ -107,7 +133,8 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
     ]
     if compare_rows:
         parts += ["<h2>Planners compared</h2>", compare_table(compare_rows)]
-    parts += ["<h2>Limits</h2>", limits_table(info), "<h2>Tracking</h2>", tracking_table(info)]
+    parts += ["<h2>Limits</h2>", limits_table(info), sensitivity_section(info),
+              "<h2>Tracking</h2>", tracking_table(info)]
     if dev_rows:
         parts += ["<h2>Where the plan departs from the demand (largest first)</h2>",
                   "<table id='deviations'><tr><th>s</th><th>max error g</th><th>limits there</th></tr>"

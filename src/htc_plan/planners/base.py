@@ -17,6 +17,7 @@ class Hooks:
     on_iteration: Callable[[int, float], None] | None = None  # (iteration, objective) of a solver
     on_log: Callable[[str], None] | None = None  # the solver's iteration lines (verbose)
     verbose: bool = False  # let the solver print its own output (IPOPT, fatrop)
+    on_result: Callable[[object], None] | None = None  # the optimal planner's solved problem (`optimal.planner.Solved`)
 
 
 class Planner(Protocol):
