@@ -3,11 +3,14 @@ how many failed with a reason, how many plans marked successful broke a limit on
 (which must be 0), by verify and by the independent checker of the tests (tests/oracle.py, which
 judges the angle columns alone), how often the banded solver handed a demand to IPOPT, and the planning times.
 
-    python benchmarks/stress.py [--count 1000] [--seed 7] [--generator mixed|ramps] [--compare-ipopt 200]
+    python benchmarks/stress.py [--count 1000] [--seed 7] [--generator mixed|ramps|wide] [--compare-ipopt 200]
+                                [--workers 2]
 
 Generators: "mixed" (1-3 segments an axis from a random start, levels across and beyond HTC-07's
 ranges, onsets 0.3-20 g/s) and "ramps" (multi-axis: 1-4 ramps and holds per axis, starting at
-rest or at a baseline, onsets 0.1-15 g/s). --compare-ipopt N solves the first N demands with IPOPT
+rest or at a baseline, onsets 0.1-15 g/s), "wide" (the same shapes with levels across and beyond
+the ranges). --workers N plans on a local dask cluster of N worker processes (chunks of 20
+demands a task). --compare-ipopt N solves the first N demands with IPOPT
 alone as well and compares the objectives the two reach.
 """
 
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import os
 import platform
 import sys
 import time
@@ -66,7 +70,69 @@ def ramps_problem(rng: np.random.Generator, index: int) -> Problem:
     return Problem(f"ramps-{index}", default_machine(), demand_from_segments(f"ramps-{index}", start, axes))
 
 
-GENERATORS = {"mixed": mixed_problem, "ramps": ramps_problem}
+def wide_problem(rng: np.random.Generator, index: int) -> Problem:
+    """Issue 14's stress demands: multi-axis, 1-3 ramps and holds per axis, starting at rest
+    (0, 0, 1) or at a baseline, levels across and beyond HTC-07's ranges (Gz -4..18 g, Gx ±12 g,
+    Gy ±7 g; the ranges are -3..16, ±10, ±6), onsets 0.1-15 g/s (log-uniform, raised where a ramp
+    would last over 8 s, so that 10,000 demands of about 10-40 s can be planned in one run)."""
+    at_rest = rng.random() < 0.5
+    start = (0.0, 0.0, 1.0) if at_rest else (float(rng.uniform(-1.5, 1.5)), float(rng.uniform(-0.5, 0.5)),
+                                             float(rng.uniform(1.1, 3.0)))
+    levels = {"gx": (-12.0, 12.0), "gy": (-7.0, 7.0), "gz": (-4.0, 18.0)}
+    axes = {}
+    for i, axis in enumerate(("gx", "gy", "gz")):
+        segs = [Segment(start[i], None, float(rng.uniform(0.5, 2.0)))]
+        level = start[i]
+        for _ in range(int(rng.integers(1, 4))):
+            new = float(rng.uniform(*levels[axis]))
+            onset = max(float(np.exp(rng.uniform(np.log(0.1), np.log(15.0)))), abs(new - level) / 8.0)
+            segs.append(Segment(new, min(onset, 15.0), float(rng.uniform(0.5, 3.0))))
+            level = new
+        axes[axis] = segs
+    return Problem(f"wide-{index}", default_machine(), demand_from_segments(f"wide-{index}", start, axes))
+
+
+GENERATORS = {"mixed": mixed_problem, "ramps": ramps_problem, "wide": wide_problem}
+
+
+def run_one(method: str, p: Problem, limits: object) -> dict[str, object]:
+    """One demand planned by one method, judged by verify and by the oracle; never raises."""
+    start = time.perf_counter()
+    try:
+        plan = planner(method)(p.with_settings(method=method))
+    except Exception as exc:  # noqa: BLE001 - a crash is what the stress run counts
+        return {"name": p.name, "time": time.perf_counter() - start, "crash": f"{type(exc).__name__}: {exc}"}
+    elapsed = time.perf_counter() - start
+    success = bool(plan.solver.success)
+    found = judge_plan(plan, limits) if success else []
+    return {"name": p.name, "time": elapsed, "crash": "", "success": success, "ok": verify(plan, p.machine).ok,
+            "oracle": [str(f) for f in found[:3]], "handed": list((plan.solver.extra or {}).get("fallbacks_to_ipopt")
+                                                                    or []),
+            "objective": plan.solver.objective, "reason": plan.solver.message.split(":")[0].split(";")[-1].strip()[:60]}
+
+
+def run_chunk(method: str, problems: list[Problem], limits: object) -> list[dict[str, object]]:
+    return [run_one(method, p, limits) for p in problems]
+
+
+def records(method: str, problems: list[Problem], limits: object, client: object | None) -> list[dict[str, object]]:
+    """Every demand's record, in order: here, or as dask tasks of 20 demands on the client's workers."""
+    if client is None:
+        return run_chunk(method, problems, limits)
+    chunks = [problems[i:i + 20] for i in range(0, len(problems), 20)]
+    futures = client.map(run_chunk, [method] * len(chunks), chunks, [limits] * len(chunks), pure=False)
+    return [r for f in futures for r in f.result()]
+
+
+def start_cluster(workers: int) -> tuple[object, object]:
+    """A local dask cluster whose workers import this script's modules (stress, oracle)."""
+    from distributed import Client, LocalCluster
+
+    here = Path(__file__).resolve()
+    paths = [str(here.parent), str(here.parents[1] / "tests"), os.environ.get("PYTHONPATH", "")]
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in paths if p)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
+    return cluster, Client(cluster)
 
 
 def main() -> None:
@@ -76,53 +142,59 @@ def main() -> None:
     ap.add_argument("--generator", choices=sorted(GENERATORS), default="mixed")
     ap.add_argument("--methods", nargs="+", default=[str(m) for m in Method])
     ap.add_argument("--compare-ipopt", type=int, default=0, metavar="N")
+    ap.add_argument("--workers", type=int, default=0, help="local dask workers (0: plan here, one after another)")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     problems = [GENERATORS[args.generator](rng, i) for i in range(args.count)]
     infeasible = sum(bool(diagnose(p)) for p in problems)
+    cluster, client = start_cluster(args.workers) if args.workers else (None, None)
+    wall = time.perf_counter()
     print(f"# {date.today()} · {platform.machine()} · generator {args.generator} · seed {args.seed} · "
-          f"{args.count} demands, {infeasible} of them infeasible before planning\n")
-    print("| method | succeeded | failed with a reason | successful but broke a limit | ... by the oracle | "
+          f"{args.count} demands, {infeasible} of them infeasible before planning · "
+          f"{f'{args.workers} dask workers' if args.workers else 'serial'}\n")
+    print("| method | succeeded | failed with a reason | crashed | successful but broke a limit | ... by the oracle | "
           "handed to IPOPT | median s | 90th s | 99th s | max s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     limits = read_limits()
     objectives: dict[str, float] = {}
     slow: list[tuple[float, str, list[str]]] = []
     for method in args.methods:
-        plan_with = planner(method)
         counts, reasons, times = collections.Counter(), collections.Counter(), []
         handed_over = collections.Counter()
-        for p in problems:
-            start = time.perf_counter()
-            plan = plan_with(p.with_settings(method=method))
-            times.append(time.perf_counter() - start)
-            ok = verify(plan, p.machine).ok
-            handed = (plan.solver.extra or {}).get("fallbacks_to_ipopt") or []
-            counts["handed"] += bool(handed)
-            for status in handed:
+        for r in records(method, problems, limits, client):
+            times.append(r["time"])
+            if r["crash"]:
+                counts["crash"] += 1
+                print(f"crash: {method} {r['name']}: {r['crash']}", file=sys.stderr)
+                continue
+            counts["handed"] += bool(r["handed"])
+            for status in r["handed"]:
                 handed_over[status] += 1
             if method == "optimal":
-                objectives[p.name] = plan.solver.objective
-                slow.append((times[-1], p.name, handed))
-            if plan.solver.success:
+                objectives[r["name"]] = r["objective"]
+                slow.append((r["time"], r["name"], r["handed"]))
+            if r["success"]:
                 counts["success"] += 1
-                counts["broke"] += not ok
-                found = judge_plan(plan, limits)
-                counts["oracle"] += bool(found)
-                if found:
-                    print(f"oracle: {method} {p.name}: " + "; ".join(map(str, found[:3])), file=sys.stderr)
+                counts["broke"] += not r["ok"]
+                counts["oracle"] += bool(r["oracle"])
+                if r["oracle"]:
+                    print(f"oracle: {method} {r['name']}: " + "; ".join(r["oracle"]), file=sys.stderr)
             else:
                 counts["failed"] += 1
-                reasons[plan.solver.message.split(":")[0].split(";")[-1].strip()[:60]] += 1
+                reasons[r["reason"]] += 1
         q = np.percentile(times, [50, 90, 99])
-        print(f"| {method} | {counts['success']} | {counts['failed']} | {counts['broke']} | {counts['oracle']} | "
-              f"{counts['handed']} | "
+        print(f"| {method} | {counts['success']} | {counts['failed']} | {counts['crash']} | {counts['broke']} | "
+              f"{counts['oracle']} | {counts['handed']} | "
               f"{q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {max(times):.2f} |")
         for reason, n in reasons.most_common(4):
-            print(f"|  | | {n}: {reason} | | | | | | | |")
+            print(f"|  | | {n}: {reason} | | | | | | | | |")
         if counts["handed"]:
             why = ", ".join(f"{n} {status}" for status, n in handed_over.most_common())
             print(f"\n{method}: the banded solver handed {counts['handed']} demands to IPOPT ({why})\n")
+    print(f"\nwall time {time.perf_counter() - wall:.0f} s")
+    if client is not None:
+        client.close()
+        cluster.close()
     if slow:
         print("\nslowest optimal plans: " + "; ".join(
             f"{name} {s:.2f} s{' (hand-over: ' + ', '.join(h) + ')' if h else ''}"
