@@ -163,7 +163,7 @@ def test_compare_shows_a_setting_side_by_side(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["compare", str(path), "--vs", "coupled_weight=0.1", "--out", str(out)]) == 0
     table = capsys.readouterr().out
-    assert "optimal coupled_weight=0.1" in table and "coupled peak" in table
+    assert "optimal coupled_weight=0.1" in table and "coupled rad/s²" in table
     rows = json.loads((out / "compare.json").read_text())["rows"]
     assert [r["method"] for r in rows][-1] == "optimal coupled_weight=0.1"
     assert rows[-1]["coupled_peak"] < rows[2]["coupled_peak"]

@@ -41,6 +41,7 @@ from .output.report import (
     demand_text,
     findings_text,
     limit_table,
+    solver_text,
     summary,
     tracking_table,
     vestibular_text,
@@ -202,6 +203,7 @@ def _load(args: argparse.Namespace) -> Problem:
         if args.max_iter < 1:
             raise ProblemError("command line", "--max-iter", args.max_iter, "must be at least 1")
         changes["max_iter"] = args.max_iter
+    _optimal_only(args, str(changes.get("method", problem.settings.method)))
     problem = problem.with_settings(**changes) if changes else problem
     if args.machine_limit:
         pairs = [parse_assignment(text, "--machine-limit") for text in args.machine_limit]
@@ -226,6 +228,20 @@ def _sensitivity(args: argparse.Namespace, solved: list, progress: Progress) -> 
 
     found = sensitivities(solved[-1], re_solve=args.sensitivity == "resolve", on_stage=progress.stage)
     return [s.as_dict() for s in found]
+
+
+OPTIMAL_ONLY = (("solver", "--solver"), ("warm_start", "--warm-start"), ("control_dt", "--control-dt"),
+                ("max_iter", "--max-iter"), ("time_limit", "--time-limit"))  # options of the optimal planner
+
+
+def _optimal_only(args: argparse.Namespace, method: str) -> None:
+    """A usage error where an option of the optimal planner is given for another planner only."""
+    if method == "optimal" or getattr(args, "compare", False):
+        return
+    for attr, flag in OPTIMAL_ONLY:
+        if getattr(args, attr, None) is not None:
+            raise ProblemError("command line", flag, getattr(args, attr),
+                               f"is an option of the optimal planner; the method here is {method}")
 
 
 @dataclass(frozen=True)
@@ -405,12 +421,7 @@ def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | N
     if problem.machine.name != default_machine().name or "=" in problem.machine.name:
         _print(f"machine: {problem.machine.name}")
     if plan.solver is not None:
-        s = plan.solver
-        _print(f"solver: {s.status} ({s.message}); {s.iterations} iterations, "
-              f"setup {s.setup_s:.3f} s, solve {s.solve_s:.3f} s")
-        for h in s.extra.get("handovers", []):
-            _print(f"the banded solver stopped ({h['reason']}); IPOPT finished the plan in "
-                  f"{h['ipopt_iterations']} iterations ({h['ipopt_status']})")
+        _print(solver_text(plan))
     if findings:
         _print(findings_text(findings))
     _print(limit_table(v))

@@ -144,7 +144,7 @@ class _Nlpsol:
             opts.update(structure_detection="manual", **(fatrop_structure or {}))
             opts["fatrop"] = {"max_iter": o.max_iter, "tol": o.tol, "print_level": 10 if o.verbose else 0, **limit}
         self.fn = ca.nlpsol("htc", str(solver), {"x": nlp.w, "p": nlp.par, "f": nlp.f, "g": nlp.g}, opts)
-        self.verbose = o.verbose
+        self.verbose, self.max_iter = o.verbose, o.max_iter
         self.detail = ""
         self.lam_g = np.zeros(0)  # the last solve's constraint multipliers (casadi's sign convention)
         self.n_vars, self.n_cons = int(nlp.w.shape[0]), int(nlp.g.shape[0])
@@ -163,7 +163,7 @@ class _Nlpsol:
         if interrupted:  # casadi turns Ctrl-C into a failed solve; make it an interrupt again
             raise KeyboardInterrupt
         stats = dict(self.fn.stats())
-        status = SolverStatus.of(stats)
+        status = SolverStatus.of(stats, self.max_iter)
         self.detail = str(stats.get("return_status", "")) if status is SolverStatus.OTHER else ""
         self.lam_g = np.asarray(res["lam_g"], dtype=float).ravel()
         return (np.asarray(res["x"]).ravel(), float(res["f"]), status,

@@ -118,10 +118,15 @@ class _Run:
     iterations: int = 0
     solve_s: float = 0.0
     handovers: list[Handover] = field(default_factory=list)
+    attempts: list[dict[str, object]] = field(default_factory=list)  # what each attempt's iterations were
 
-    def attempt(self, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> _Attempt:
+    def attempt(self, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float], label: str) -> _Attempt:
+        """Solve from (x, u); label names the attempt in the report ("analytic guess", "tightening 1")."""
         sol = self.solver.solve(self.task, x, u, factors)
         self.iterations, self.solve_s = self.iterations + sol.iterations, self.solve_s + sol.solve_s
+        part: dict[str, object] = {"attempt": label, "solver": str(self.problem.settings.solver),
+                                   "iterations": sol.iterations, "status": str(sol.status)}
+        self.attempts.append(part)
         if (isinstance(self.solver, Banded) and not sol.converged and sol.status is not SolverStatus.TIME_LIMIT
                 and sol.resume is not None and time.perf_counter() < self.task.deadline):
             # The banded method has no feasibility restoration: IPOPT goes on from where it stopped.
@@ -133,6 +138,7 @@ class _Run:
                       if sol.status is SolverStatus.MAX_ITERATIONS else None)
             more = self.solver.continue_with_ipopt(self.task, sol.resume, factors, budget)
             self.handovers.append(Handover(sol.status, more.status, more.iterations))
+            part.update(ipopt_iterations=more.iterations, ipopt_status=str(more.status))
             self.iterations, self.solve_s = self.iterations + more.iterations, self.solve_s + more.solve_s
             sol = replace(more, solve_s=sol.solve_s + more.solve_s)
         return self.judge(sol)
@@ -175,18 +181,19 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
 
     factors: dict[str, float] = {}
     tried = [first]
-    best = run.attempt(x_guess, u_guess, factors)
+    best = run.attempt(x_guess, u_guess, factors, f"{first} guess")
     traded = task.features.motion_costs or task.features.cone  # plateau errors may then be the optimum's choice
     poor = not traded and _settled_error(best.plan) > SETTLED_ERROR_G
     if (poor or not best.sol.converged) and time.perf_counter() < deadline:
         second = WarmStart.ANALYTIC if first == WarmStart.QUASI_STATIC else WarmStart.QUASI_STATIC
         tried.append(str(second))
-        best = min(best, run.attempt(*named_guess(problem, grid, second), factors), key=_Attempt.key)
+        best = min(best, run.attempt(*named_guess(problem, grid, second), factors, f"{second} guess"),
+                   key=_Attempt.key)
     rounds = 0
     while not best.ver.ok and rounds < TIGHTEN_ROUNDS and best.sol.converged and time.perf_counter() < deadline:
         broken = {c.name: abs(c.high if c.peak > 0 else c.low) / max(abs(c.peak), 1e-12) for c in best.ver.violated}
         factors = tightened(factors, broken)
-        best, rounds = run.attempt(best.sol.x, best.sol.u, factors), rounds + 1
+        best, rounds = run.attempt(best.sol.x, best.sol.u, factors, f"tightening {rounds + 1}"), rounds + 1
     kept = _keep_warm_start(run, u_guess, best)
     report = _report(run, best, kept, setup, rounds, tried, factors, solver)
     chosen = kept or best
@@ -235,7 +242,7 @@ def _report(run: _Run, best: _Attempt, kept: _Attempt | None, setup_s: float, ro
                "limit_factors_by_name": {k: round(v, 6) for k, v in factors.items()},
                "intervals": run.grid.n, "warm_start_kept": kept is not None,
                "fallbacks_to_ipopt": [str(h.reason) for h in run.handovers],
-               "handovers": [h.as_dict() for h in run.handovers]},
+               "handovers": [h.as_dict() for h in run.handovers], "attempts": run.attempts},
     )
 
 

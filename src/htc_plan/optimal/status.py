@@ -26,13 +26,19 @@ class SolverStatus(StrEnum):
         return self in (SolverStatus.SUCCEEDED, SolverStatus.ACCEPTABLE, SolverStatus.WARM_START_KEPT)
 
     @staticmethod
-    def of(stats: dict[str, object]) -> SolverStatus:
-        """The status of a casadi nlpsol's stats (IPOPT's return_status string, fatrop's success flag)."""
+    def of(stats: dict[str, object], max_iter: int | None = None) -> SolverStatus:
+        """The status of a casadi nlpsol's stats: IPOPT's return_status string, or fatrop's integer
+        (0 converged; 1 either its iteration limit, when iter_count reached max_iter, or a line
+        search that failed, as fatrop has no restoration phase: FatropAlg::optimize)."""
         raw = stats.get("return_status")
         if isinstance(raw, str) and raw in SolverStatus._value2member_map_:
             return SolverStatus(raw)
         if stats.get("success"):
             return SolverStatus.SUCCEEDED
+        if isinstance(raw, int) and not isinstance(raw, bool) and raw == 1:
+            done = int(stats.get("iter_count", 0) or 0)  # type: ignore[call-overload]
+            return (SolverStatus.MAX_ITERATIONS if max_iter is not None and done >= max_iter
+                    else SolverStatus.LINE_SEARCH_FAILED)
         if raw == "Maximum_CpuTime_Exceeded":
             return SolverStatus.TIME_LIMIT
         return SolverStatus.OTHER
@@ -41,7 +47,7 @@ class SolverStatus(StrEnum):
         """Why a solve that ended so did not converge, for the user (detail: the solver's own word)."""
         if self is SolverStatus.TIME_LIMIT:
             return f"the solver did not converge within the time limit of {time_limit_s or 0:g} s"
-        return _FAILURES.get(self, "the solver did not converge") + f" [{detail or self.value}]"
+        return _FAILURES.get(self, "the solver did not converge") + (f" [{detail}]" if detail else "")
 
 
 _FAILURES = {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 import htc_plan
 
@@ -10,6 +11,7 @@ from ..checks.diagnose import Finding
 from ..checks.outcome import Outcome
 from ..checks.verify import LimitCheck, Verification, deviations
 from ..checks.vestibular import Vestibular, vestibular
+from ..model.plan import Plan
 from ..model.problem import Problem
 
 
@@ -44,6 +46,32 @@ def limit_table(v: Verification) -> str:
     rows = [[c.name, f"{c.peak:.4g}", f"{c.peak_time_s:.3f}", f"{_bound(c)} {c.unit}",
              f"{c.margin:.4g}", _status(c), fmt_windows(c.windows)] for c in v.checks]
     return _table(["limit", "peak", "at s", "limit", "margin", "status", "violated during"], rows)
+
+
+def solver_text(plan: Plan) -> str:
+    """What the planner said: status and message; for the optimal planner the iterations, adding
+    up over the attempts (each guess, each tightening; a banded solve's IPOPT hand-over named)."""
+    s = plan.solver
+    if s is None:
+        return ""
+    if plan.method != "optimal":
+        return f"planner: {s.status} ({s.message}); {s.solve_s:.3f} s"
+    attempts = s.extra.get("attempts") or []
+    parts = []
+    for a in attempts:
+        text = f"{a['attempt']} {a['iterations']}"
+        if "ipopt_iterations" in a:
+            text += f" {a['solver']} + {a['ipopt_iterations']} IPOPT"
+        parts.append(text)
+    detail = f" ({', '.join(parts)})" if len(parts) > 1 or any("ipopt_iterations" in a for a in attempts) else ""
+    lines = [f"solver: {s.status} ({s.message}); {s.iterations} iterations{detail}, "
+             f"setup {s.setup_s:.3f} s, solve {s.solve_s:.3f} s"]
+    for a in attempts:
+        if "ipopt_iterations" in a:
+            lines.append(f"  {a['attempt']}: the {a['solver']} solver stopped ({a['status']}) after "
+                         f"{a['iterations']} iterations; IPOPT went on from its point for {a['ipopt_iterations']} "
+                         f"({a['ipopt_status']})")
+    return "\n".join(lines)
 
 
 def tracking_table(v: Verification) -> str:
@@ -140,14 +168,25 @@ def compare_row(method: str, result: Outcome, run_time_s: float) -> dict[str, ob
     }
 
 
+WIDTH = 100  # columns of the text tables that can grow with their contents
+
+
 def compare_table(rows: list[dict[str, object]]) -> str:
-    """Tracking RMS/max per axis and |G|, limits violated and binding, run time, per planner."""
+    """Tracking RMS/max per axis and |G|, the cross-coupled peak and run time, one row per planner
+    (a --vs variant labelled "vs N" there and named below), then each planner's limits violated and
+    binding, wrapped to WIDTH columns."""
     axes = ("gx", "gy", "gz", "|g|")
-    header = ["method", *[f"{a} rms/max g" for a in axes], "coupled peak rad/s²", "violated", "binding", "time s"]
-    body = []
+    header = ["method", *[f"{a} rms/max g" for a in axes], "coupled rad/s²", "time s"]
+    body, notes, variants = [], [], 0
     for r in rows:
-        tr = r["tracking"]
-        body.append([str(r["method"]), *[f"{tr[a]['rms']:.3g}/{tr[a]['max']:.3g}" for a in axes],
-                     f"{r['coupled_peak']:.3g}", ", ".join(r["violated"]) or "none", ", ".join(r["binding"]) or "none",
-                     f"{r['run_time_s']:.3f}"])
-    return _table(header, body)
+        tr, name = r["tracking"], str(r["method"])
+        label = name
+        if len(name) > 8:
+            variants += 1
+            label = f"vs {variants}"
+            notes.append(f"{label}: {name}")
+        body.append([label, *[f"{tr[a]['rms']:.2g}/{tr[a]['max']:.2g}" for a in axes],
+                     f"{r['coupled_peak']:.3g}", f"{r['run_time_s']:.3f}"])
+        limits = f"violates {', '.join(r['violated']) or 'none'}; binding {', '.join(r['binding']) or 'none'}"
+        notes.append(textwrap.fill(f"{label}: {limits}", WIDTH, subsequent_indent="  "))
+    return _table(header, body) + "\n" + "\n".join(notes)

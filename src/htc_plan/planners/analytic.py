@@ -186,6 +186,6 @@ def with_report(plan: Plan, machine: Machine, message: str, steps: int, seconds:
     """A marching planner's plan with its report: successful only if it keeps every limit."""
     broken = [c.name for c in verify(plan, machine).violated]
     text = message + (f"; breaks {', '.join(broken)}" if broken else "; keeps every limit")
-    report = SolverReport(not broken, "done", text, iterations=steps, solve_s=seconds,
-                          extra=dict(extra or {}))
+    report = SolverReport(not broken, "done", text, iterations=0, solve_s=seconds,  # it marches: no iterations
+                          extra={"steps": steps, **(extra or {})})
     return replace(plan, solver=report)
