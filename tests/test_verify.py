@@ -17,8 +17,11 @@ def test_check_range_windows_binding_margin():
     c = check_range("q", "u", t, x, -5.0, 5.0)
     assert c.violated and c.peak == 7.0 and c.peak_time_s == 8.0 and c.margin == -2.0
     assert c.windows == ((3.0, 3.0), (8.0, 8.0))
-    b = check_range("q", "u", t, np.clip(x, -4.96, 4.96), -5.0, 5.0)
+    b = check_range("q", "u", t, np.clip(x, -4.96, 4.96), -5.0, 5.0)  # within 1 % of the bound 5
     assert b.binding and not b.violated and b.margin == pytest.approx(0.04)
+    assert b.binding_tolerance == pytest.approx(0.05) and b.binding_windows == ((2.0, 3.0), (6.0, 6.0), (8.0, 8.0))
+    near = check_range("q", "u", t, np.clip(x, -4.94, 4.94), -5.0, 5.0)  # 1.2 % away: close, not at it
+    assert not near.binding and near.margin == pytest.approx(0.06)
     ok = check_range("q", "u", t, x / 10, -5.0, 5.0)
     assert not ok.binding and not ok.violated and ok.windows == ()
 

@@ -22,9 +22,10 @@ import numpy as np
 
 import htc_plan as api
 
+from .checks.departures import departures
 from .checks.diagnose import diagnose
 from .checks.outcome import EXIT_INPUT, EXIT_LIMIT, EXIT_OK, Outcome, outcome
-from .checks.verify import Verification, deviations
+from .checks.verify import Verification
 from .checks.vestibular import vestibular
 from .model.demand import Demand
 from .model.errors import ProblemError
@@ -39,6 +40,7 @@ from .output.report import (
     compare_row,
     compare_table,
     demand_text,
+    departures_text,
     findings_text,
     limit_table,
     solver_text,
@@ -428,13 +430,9 @@ def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | N
     if costs is not None:
         _print(sensitivity_text(costs))
     _print(tracking_table(v))
-    devs = deviations(plan, v)
-    for d in sorted(devs, key=lambda d: -max(d.max_error.values()))[:5]:
-        errs = ", ".join(f"{k} {e:.3f}" for k, e in d.max_error.items())
-        _print(f"departs {d.start_s:.2f}-{d.end_s:.2f} s (max error g: {errs}); limits there: "
-              f"{', '.join(d.limits) or 'none'}")
-    if len(devs) > 5:
-        _print(f"(+{len(devs) - 5} more departures above 0.05 g; all in summary.json)")
+    deps = departures(plan, v, problem.machine, findings)
+    if deps:
+        _print(departures_text(deps))
     _print(vestibular_text(vestibular(plan, problem.vestibular)))
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"

@@ -10,12 +10,20 @@ import numpy as np
 from ..model.machine import AXES, Machine
 from ..model.plan import Plan, achieved_g, cabin_motion
 
-BINDING_FRACTION = 0.01  # a limit binds when the plan comes within 1 % of it
+# A limit binds where the plan comes within 1 % of its bound (at least 0.01 of the limit's unit):
+# one rule for every limit. Not tighter: where the optimal planner re-solves with a limit
+# tightened (by 0.5 % a round) the plan rides the tightened limit, just inside the machine's.
+BINDING_RTOL = 0.01
 
 
 @dataclass(frozen=True)
 class LimitCheck:
-    """One named limit on the plan's grid. Values in the limit's unit; times in s."""
+    """One named limit on the plan's grid. Values in the limit's unit; times in s.
+
+    peak: the value of largest magnitude reached (signed), at peak_time_s; margin: the smallest
+    distance to the nearer bound (negative where broken), reached with the value nearest at
+    nearest_time_s; binding where the margin is within binding_tolerance (one rule for every
+    limit: BINDING_RTOL of the bound, at least BINDING_RTOL of the unit)."""
 
     name: str
     unit: str
@@ -28,6 +36,13 @@ class LimitCheck:
     violated: bool
     windows: tuple[tuple[float, float], ...]
     binding_windows: tuple[tuple[float, float], ...] = ()
+    nearest: float = float("nan")
+    nearest_time_s: float = float("nan")
+    binding_tolerance: float = float("nan")
+
+    def bound_text(self) -> str:
+        """The limit in words: '±8', '>= 1', '-3 .. 16' (in the unit)."""
+        return bound_text(self.low, self.high)
 
     def as_dict(self) -> dict[str, object]:
         d = dict(self.__dict__)
@@ -75,6 +90,15 @@ class Verification:
         return next(e for e in self.tracking if e.axis == axis)
 
 
+def bound_text(low: float, high: float) -> str:
+    """A limit's range in words: '±8', '>= 1', '<= 0', '-3 .. 16'."""
+    if np.isinf(high) and not np.isinf(low):
+        return f">= {low:g}"
+    if np.isinf(low) and not np.isinf(high):
+        return f"<= {high:g}"
+    return f"±{high:g}" if low == -high else f"{low:g} .. {high:g}"
+
+
 def windows(t: np.ndarray, mask: np.ndarray) -> tuple[tuple[float, float], ...]:
     """Time windows (start, end) of the runs where mask is true."""
     if not mask.any():
@@ -87,19 +111,20 @@ def windows(t: np.ndarray, mask: np.ndarray) -> tuple[tuple[float, float], ...]:
 def check_range(
     name: str, unit: str, t: np.ndarray, x: np.ndarray, low: float, high: float, can_bind: bool = True
 ) -> LimitCheck:
-    """Check low <= x <= high on every sample; binding within 1 % of the nearer bound."""
+    """Check low <= x <= high on every sample. Broken beyond round-off (1e-9 of the bound);
+    binding where the margin to the nearer bound is at most BINDING_RTOL·max(|bound|, 1)."""
     upper = high - x <= x - low
     margins = np.where(upper, high - x, x - low)
     bound = np.where(upper, high, low)
     fallback = max([abs(b) for b in (low, high) if np.isfinite(b)] + [1.0])
     finite = np.isfinite(bound) & (bound != 0)
-    scale = np.where(finite, np.abs(np.where(finite, bound, 1.0)), fallback)
-    tol = 1e-9 * np.maximum(1.0, scale)
-    broken = margins < -tol
-    near = ~broken & (margins <= BINDING_FRACTION * scale) if can_bind else np.zeros_like(broken)
-    i = int(np.argmin(margins))
-    return LimitCheck(name, unit, float(low), float(high), float(x[i]), float(t[i]), float(margins[i]),
-                      bool(near[i]), bool(broken.any()), windows(t, broken), windows(t, near))
+    scale = np.maximum(np.where(finite, np.abs(np.where(finite, bound, 1.0)), fallback), 1.0)
+    broken = margins < -1e-9 * scale
+    near = ~broken & (margins <= BINDING_RTOL * scale) if can_bind else np.zeros_like(broken)
+    i, j = int(np.argmin(margins)), int(np.argmax(np.abs(x)))
+    return LimitCheck(name, unit, float(low), float(high), float(x[j]), float(t[j]), float(margins[i]),
+                      bool(near[i]), bool(broken.any()), windows(t, broken), windows(t, near),
+                      float(x[i]), float(t[i]), float(BINDING_RTOL * scale[i]) if can_bind else float("nan"))
 
 
 def onset_rates(t: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -180,7 +205,7 @@ def verify(plan: Plan, machine: Machine) -> Verification:
             r = axis.max_onset
             checks.append(check_range(f"{axis.name}.onset", "g/s", tr, rates[:, i], -r, r))
     mag = np.linalg.norm(g, axis=1)
-    checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf, can_bind=False))
+    checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf))
     cab = machine.cabin
     if cab.max_rate is not None or cab.max_coupled is not None:
         motion = cabin_motion(plan.joints)

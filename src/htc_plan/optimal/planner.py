@@ -191,7 +191,8 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
                    key=_Attempt.key)
     rounds = 0
     while not best.ver.ok and rounds < TIGHTEN_ROUNDS and best.sol.converged and time.perf_counter() < deadline:
-        broken = {c.name: abs(c.high if c.peak > 0 else c.low) / max(abs(c.peak), 1e-12) for c in best.ver.violated}
+        broken = {c.name: abs(c.high if c.nearest > 0 else c.low) / max(abs(c.nearest), 1e-12)
+                  for c in best.ver.violated}
         factors = tightened(factors, broken)
         best, rounds = run.attempt(best.sol.x, best.sol.u, factors, f"tightening {rounds + 1}"), rounds + 1
     kept = _keep_warm_start(run, u_guess, best)

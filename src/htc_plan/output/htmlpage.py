@@ -6,6 +6,7 @@ import base64
 import html
 import math
 
+from ..checks.verify import BINDING_RTOL, bound_text
 from .costs import verb
 from .report import fmt_windows
 
@@ -36,12 +37,16 @@ def limits_table(info: dict) -> str:
     for c in info["limits"]:
         st = _status(c)
         windows = fmt_windows(tuple(tuple(w) for w in c["windows"]))
-        bound = f"{_num(c['low'])} .. {_num(c['high'])} {html.escape(c['unit'])}"
+        low, high = (math.inf * (1 if k == "high" else -1) if c[k] is None else c[k] for k in ("low", "high"))
+        bound = html.escape(f"{bound_text(low, high)} {c['unit']}")  # summary.json holds an infinity as null
         rows.append(f"<tr><td>{html.escape(c['name'])}</td><td>{_num(c['peak'])}</td>"
                     f"<td>{_num(c['peak_time_s'])}</td><td>{bound}</td><td>{_num(c['margin'])}</td>"
+                    f"<td>{_num(c.get('nearest_time_s', c['peak_time_s']))}</td>"
                     f"<td class='{st}'>{st}</td><td>{html.escape(windows)}</td></tr>")
-    return ("<table id='limits'><tr><th>limit</th><th>peak</th><th>at s</th><th>range</th><th>margin</th>"
-            "<th>status</th><th>violated during</th></tr>" + "".join(rows) + "</table>")
+    return ("<table id='limits'><tr><th>limit</th><th>peak</th><th>at s</th><th>limit</th><th>margin</th>"
+            "<th>at s</th><th>status</th><th>violated during</th></tr>" + "".join(rows) + "</table>"
+            f"<p>Peak: the value of largest magnitude reached; margin: the smallest distance to the limit. "
+            f"A limit binds where the plan comes within {BINDING_RTOL:.0%} of it.</p>")
 
 
 def tracking_table(info: dict) -> str:
@@ -110,10 +115,11 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
     findings = "".join(f"<li>{html.escape(f['kind'])} on {html.escape(f['axis'])}: "
                        f"{html.escape(f['advice'])} ({html.escape(fmt_windows(tuple(map(tuple, f['windows']))))})</li>"
                        for f in info["demand"]["findings"])
-    devs = sorted(info.get("deviations", []), key=lambda d: -max(d["max_error"].values()))[:10]
+    devs = info.get("deviations", [])[:20]  # in time order
     dev_rows = "".join(f"<tr><td>{d['start_s']:.2f}-{d['end_s']:.2f}</td>"
                        f"<td>{_num(max(d['max_error'].values()))}</td>"
-                       f"<td>{html.escape(', '.join(d['limits']) or 'none')}</td></tr>" for d in devs)
+                       f"<td>{html.escape(d.get('cause') or ', '.join(d['limits']) or 'none')}</td></tr>"
+                       for d in devs)
     solver = info.get("solver") or {}
     imgs = "".join(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' "
                    f"src='data:image/png;base64,{base64.b64encode(png).decode()}'>" for name, png in figures.items())
@@ -136,8 +142,8 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
     parts += ["<h2>Limits</h2>", limits_table(info), sensitivity_section(info),
               "<h2>Tracking</h2>", tracking_table(info)]
     if dev_rows:
-        parts += ["<h2>Where the plan departs from the demand (largest first)</h2>",
-                  "<table id='deviations'><tr><th>s</th><th>max error g</th><th>limits there</th></tr>"
+        parts += ["<h2>Where the plan departs from the demand</h2>",
+                  "<table id='deviations'><tr><th>s</th><th>max error g</th><th>because</th></tr>"
                   f"{dev_rows}</table>"]
     parts += ["<h2>What the trainee feels</h2>", vestibular_table(info)]
     parts += ["<h2>Figures</h2>", imgs, "</body></html>"]

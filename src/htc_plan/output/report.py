@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import math
 import textwrap
 
 import htc_plan
 
+from ..checks.departures import Departure, departures
 from ..checks.diagnose import Finding
 from ..checks.outcome import Outcome
-from ..checks.verify import LimitCheck, Verification, deviations
+from ..checks.verify import BINDING_RTOL, LimitCheck, Verification
 from ..checks.vestibular import Vestibular, vestibular
 from ..model.plan import Plan
 from ..model.problem import Problem
@@ -27,14 +27,6 @@ def _status(c: LimitCheck) -> str:
     return "VIOLATED" if c.violated else ("binding" if c.binding else "ok")
 
 
-def _bound(c: LimitCheck) -> str:
-    if math.isinf(c.high) and not math.isinf(c.low):
-        return f">= {c.low:g}"
-    if c.low == -c.high:
-        return f"±{c.high:g}"
-    return f"{c.low:g} .. {c.high:g}"
-
-
 def _table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()  # noqa: E731
@@ -42,10 +34,26 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def limit_table(v: Verification) -> str:
-    """One row per named limit: peak, when, limit, margin, status and violation windows."""
-    rows = [[c.name, f"{c.peak:.4g}", f"{c.peak_time_s:.3f}", f"{_bound(c)} {c.unit}",
-             f"{c.margin:.4g}", _status(c), fmt_windows(c.windows)] for c in v.checks]
-    return _table(["limit", "peak", "at s", "limit", "margin", "status", "violated during"], rows)
+    """One row per named limit: the peak (largest magnitude reached) and when, the limit, the
+    margin (smallest distance to it) and when, the status by one rule (binding within 1 % of the
+    bound, BINDING_RTOL) and the windows of violation."""
+    rows = [[c.name, f"{c.peak:.4g}", f"{c.peak_time_s:.3f}", f"{c.bound_text()} {c.unit}",
+             f"{c.margin:.4g}", f"{c.nearest_time_s:.3f}", _status(c), fmt_windows(c.windows)] for c in v.checks]
+    table = _table(["limit", "peak", "at s", "limit", "margin", "at s", "status", "violated during"], rows)
+    return table + f"\n(binding: within {BINDING_RTOL:.0%} of the bound, at least {BINDING_RTOL:g} of its unit)"
+
+
+def departures_text(deps: tuple[Departure, ...], most: int = 8) -> str:
+    """The departures in time order, each with its largest error and its causes."""
+    lines = []
+    for d in deps[:most]:
+        lines.append(f"departs {d.start_s:.2f}-{d.end_s:.2f} s by up to {d.max_error[d.worst_axis]:.3f} g on "
+                     f"{d.worst_axis} (at {d.worst_time_s:.2f} s)")
+        lines.append(textwrap.fill(f"because: {d.cause_text()}", WIDTH, initial_indent="  ",
+                                   subsequent_indent="    "))
+    if len(deps) > most:
+        lines.append(f"(+{len(deps) - most} more departures above 0.05 g; all in summary.json)")
+    return "\n".join(lines)
 
 
 def solver_text(plan: Plan) -> str:
@@ -144,7 +152,7 @@ def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, o
             "findings": [f.as_dict() for f in findings],
         },
         "tracking": {e.axis: e.as_dict() for e in verification.tracking},
-        "deviations": [d.as_dict() for d in deviations(plan, verification)],
+        "deviations": [d.as_dict() for d in departures(plan, verification, problem.machine, findings)],
         "limits": [c.as_dict() for c in verification.checks],
         "violated": [c.name for c in verification.violated],
         "binding": [c.name for c in verification.binding],
