@@ -184,8 +184,9 @@ def test_ipopt_continues_on_the_spline_nlp_and_the_handover_is_shown(monkeypatch
     demand.write_text("t,gx,gy,gz\n" + "\n".join(f"{t},{g[0]},{g[1]},{g[2]}" for t, g in zip(p.demand.t, p.demand.g,
                                                                                             strict=True)))
     assert main(["plan", str(demand)]) == 0
-    assert ("the banded solver stopped (Maximum_Iterations_Exceeded); IPOPT finished the plan in"
-            in capsys.readouterr().out)
+    out = capsys.readouterr().out
+    assert "the banded solver stopped (Maximum_Iterations_Exceeded) after" in out
+    assert "IPOPT went on from its point for" in out and " banded + " in out
 
 
 @pytest.mark.parametrize("h", [0.01, 0.05, 0.2, 0.5, 1.0])
