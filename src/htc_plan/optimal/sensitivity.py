@@ -142,7 +142,7 @@ def changed(value: float, key: str, share: float = SHARE) -> float:
 
 def keys_of(name: str, v: Verification, solved: Solved | None) -> list[str]:
     """The machine keys behind a limit of verify's table: a G range has two sides (the side it
-    binds on, from the multipliers where there are any, else the side nearer its peak)."""
+    binds on, from the multipliers where there are any, else the side its margin is to)."""
     if name.endswith(".range"):
         axis = name.partition(".")[0]
         d = solved.solution.duals if solved is not None else None
@@ -151,7 +151,7 @@ def keys_of(name: str, v: Verification, solved: Solved | None) -> list[str]:
         if sums and max(sums.values()) > 0:  # the sides whose multipliers count (at least 1 % of the larger)
             return [f"{axis}.{side}" for side, v in sums.items() if v >= SIDE_SHARE * max(sums.values())]
         c = v.check(name)
-        return [f"{axis}.{'max_g' if abs(c.high - c.peak) <= abs(c.peak - c.low) else 'min_g'}"]
+        return [f"{axis}.{'max_g' if abs(c.high - c.nearest) <= abs(c.nearest - c.low) else 'min_g'}"]
     return [name] if name in machine_keys() else []
 
 
