@@ -115,10 +115,11 @@ def whatif_part(figdir: Path | None) -> None:
     for name in sorted(by):
         cells = [by[name][v] for v in values]
         changed = len({c["verdict"] for c in cells}) > 1
-        print(f"{name:<26}" + "".join(f"{c['verdict']:>10} {figures._worst(c):>9.4f} g" for c in cells)
+        print(f"{name:<26}" + "".join(f"{c['verdict']:>11} {figures._worst(c):>8.4f} g" for c in cells)
               + ("   yes" if changed else ""))
     if figdir is not None:
-        (figdir / "whatif-pitch-acceleration.png").write_bytes(figures.whatif_figure(rows, ["pitch.acceleration"]))
+        picture = figures.whatif_figure(rows, ["pitch.acceleration"], {"pitch.acceleration": 8.0})
+        (figdir / "whatif-pitch-acceleration.png").write_bytes(picture)
 
 
 def main() -> None:

@@ -4,7 +4,7 @@ import pytest
 
 from htc_plan.model.errors import ProblemError
 from htc_plan.model.machine import default_machine
-from htc_plan.model.variants import machine_keys, machine_variant, parse_assignment, with_value
+from htc_plan.model.variants import machine_keys, machine_variant, parse_assignment, value_of, with_value
 
 
 def test_every_key_changes_exactly_its_value():
@@ -15,6 +15,7 @@ def test_every_key_changes_exactly_its_value():
                      if getattr(changed, f) != getattr(base, f)]
         assert len(differing) == 1, key
         assert key in changed.name
+        assert value_of(changed, key) == (2.5 if not key.endswith("min_g") else -0.5)
 
 
 def test_values_land_where_the_planner_reads_them():

@@ -85,3 +85,15 @@ def machine_variant(machine: Machine, assignments: list[tuple[str, float]], opti
         except ValueError as exc:
             raise ProblemError("command line", option, f"{key}={value:g}", str(exc)) from None
     return machine
+
+
+def value_of(machine: Machine, key: str) -> float | None:
+    """The machine's value for a variant key (None: unlimited)."""
+    part, _, item = key.partition(".")
+    if key == "arm.length_m":
+        return machine.arm_length_m
+    if part == "cabin":
+        return getattr(machine.cabin, {"rate": "max_rate", "coupled": "max_coupled"}[item])
+    if part in JOINTS:
+        return getattr(getattr(machine, part), "max_speed" if item == "speed" else _JOINT_FIELDS[item][0])
+    return getattr(getattr(machine, part), _AXIS_FIELDS[item][0])

@@ -124,13 +124,21 @@ def envelope_figure(rows: Sequence[Row], axis: str) -> bytes:
     return _png(fig)
 
 
-def whatif_figure(rows: Sequence[Row], keys: Sequence[str]) -> bytes:
-    """Largest G error against each varied machine value, one line per problem (markers: verdict)."""
+def whatif_figure(rows: Sequence[Row], keys: Sequence[str], base: dict[str, float] | None = None) -> bytes:
+    """Largest G error against each varied machine value, one line per problem (o: the plan
+    succeeded, x: not); the unvaried machine's value as a dashed line where given."""
+    from ..model.variants import machine_keys
+
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(keys), figsize=(6 * len(keys), 4.2), squeeze=False)
+    units = machine_keys()
+    fig, axes = plt.subplots(len(keys), 1, figsize=(10, 4.6 * len(keys)), squeeze=False)
+    axes = axes.T
     base_names = sorted({str(r["name"]).split("@")[0] for r in rows})
+    palette = plt.get_cmap("tab20")
+    styles = ["-", "--", ":", "-."]
     for ax, key in zip(axes[0], keys, strict=True):
         others = [k for k in keys if k != key]
+        line_no = 0
         for name in base_names:
             groups: dict[tuple, list[Row]] = {}
             for r in rows:
@@ -139,16 +147,20 @@ def whatif_figure(rows: Sequence[Row], keys: Sequence[str]) -> bytes:
             for fixed, group in groups.items():
                 group.sort(key=lambda r: float(r[key]))
                 x = [float(r[key]) for r in group]
-                line, = ax.plot(x, [_worst(r) for r in group], "-", alpha=0.8,
-                                label=name + ("" if not others else f" ({', '.join(map(str, fixed))})"))
+                colour, style = palette(line_no % 20), styles[(line_no // 20) % len(styles)]
+                line_no += 1
+                pairs = ", ".join(f"{k}={v:g}" for k, v in zip(others, fixed, strict=True))
+                label = name + (f" ({pairs})" if others else "")
+                ax.plot(x, [_worst(r) for r in group], style, color=colour, alpha=0.85, label=label)
                 for r, xv in zip(group, x, strict=True):
-                    ok = r.get("verdict") == "ok"
-                    ax.plot(xv, _worst(r), "o" if ok else "x", color=line.get_color(), markersize=5)
+                    ax.plot(xv, _worst(r), "o" if r.get("verdict") == "ok" else "x", color=colour, markersize=5)
+        if base and key in base:
+            ax.axvline(base[key], color="black", linestyle="--", linewidth=1, label=f"the machine's own {key}")
         ax.set_yscale("log")
-        ax.set_xlabel(key)
+        ax.set_xlabel(f"{key} ({units.get(key, '')})")
         ax.set_ylabel("largest G error of any axis (g, log scale)")
-        ax.set_title(f"what if: {key} (o kept every limit, x not)")
+        ax.set_title(f"what if: {key}\n(o: the plan succeeds, x: it does not)")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7)  # each panel its own lines
     fig.tight_layout()
     return _png(fig)

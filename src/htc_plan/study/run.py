@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..model.machine import Machine, default_machine
 from ..model.problem import Problem
+from ..model.variants import value_of
 from ..output.files import write_atomic
 from .engine import Row, default_workers, run_tasks
 from .envelope import EnvelopeSpec, envelope_tasks
@@ -34,7 +35,7 @@ def with_time_limit(problem: Problem, seconds: float | None) -> Problem:
 
 def run_study(tasks: Sequence[Task], out: str | Path, meta: dict[str, object], vary_keys: Sequence[str] = (),
               workers: int | None = None, scheduler: str | None = None, show_progress: bool = False,
-              on_row: Callable[[Row], None] | None = None) -> list[Row]:
+              on_row: Callable[[Row], None] | None = None, base: dict[str, float] | None = None) -> list[Row]:
     """Run the tasks (skipping those finished in out before), write out/batch.csv, batch.json and
     report.html; return the rows."""
     from . import figures
@@ -53,7 +54,8 @@ def run_study(tasks: Sequence[Task], out: str | Path, meta: dict[str, object], v
         pictures[f"{axis} envelope: what stops each demand, and the largest G error"] = \
             figures.envelope_figure(rows, axis)
     if vary_keys:
-        pictures[f"what if: largest G error against {', '.join(vary_keys)}"] = figures.whatif_figure(rows, vary_keys)
+        pictures[f"what if: largest G error against {', '.join(vary_keys)}"] = \
+            figures.whatif_figure(rows, vary_keys, base)
     write_atomic(out / "report.html", study_page(str(meta.get("study", "study")), meta, rows, pictures))
     return rows
 
@@ -70,7 +72,9 @@ def batch(items: Sequence[str | Path], out: str | Path, method: str | None = Non
     tasks = tasks_for(named, tuple(vary), method)
     meta = {"study": "batch", "inputs": [str(i) for i in items], "method": method or "each problem's own",
             "vary": {k: list(v) for k, v in vary}, "time_limit_s": time_limit_s}
-    rows = run_study(tasks, out, meta, [k for k, _ in vary], workers, scheduler, show_progress, on_row) \
+    machines = {p.machine.name: p.machine for _, p in named}
+    base = _base(next(iter(machines.values())), vary) if len(machines) == 1 else None
+    rows = run_study(tasks, out, meta, [k for k, _ in vary], workers, scheduler, show_progress, on_row, base) \
         if tasks else []
     return rows, [*missing, *bad]
 
@@ -89,4 +93,11 @@ def envelope(spec: EnvelopeSpec, out: str | Path, machine: Machine | None = None
             "levels_g": list(spec.levels_g), "onsets_g_per_s": list(spec.onsets_g_per_s),
             "baseline_g": list(spec.baseline_g), "hold_s": spec.hold_s, "rate_hz": spec.rate_hz,
             "method": method or "optimal", "vary": {k: list(v) for k, v in vary}, "time_limit_s": time_limit_s}
-    return run_study(tasks, out, meta, [k for k, _ in vary], workers, scheduler, show_progress, on_row)
+    return run_study(tasks, out, meta, [k for k, _ in vary], workers, scheduler, show_progress, on_row,
+                     _base(machine, vary))
+
+
+def _base(machine: Machine, vary: Vary) -> dict[str, float]:
+    """The unvaried machine's value of each varied key (those it limits)."""
+    values = {k: value_of(machine, k) for k, _ in vary}
+    return {k: v for k, v in values.items() if v is not None}
