@@ -202,3 +202,23 @@ def test_a_plan_out_of_time_is_a_timed_out_row(tmp_path):
     folder = _files(tmp_path / "in", {"slow": 3.0})
     rows, _ = batch([folder], tmp_path / "out", "optimal", time_limit_s=1e-3, workers=0)
     assert rows[0]["verdict"] == "timed out" and rows[0]["exit_code"] == 1 and "WallTime" in rows[0]["reason"]
+
+
+def test_a_study_file_gives_the_grid_and_the_what_ifs(tmp_path):
+    from htc_plan.model.errors import ProblemError
+    from htc_plan.study.envelope import read_study
+
+    shipped, machine, vary = read_study(Path(__file__).parents[1] / "problems" / "studies" / "htc-07-envelope.toml")
+    assert shipped.axes == ("gz", "gx") and shipped.levels_g[0] == 2.0 and shipped.levels_g[-1] == 16.0
+    assert shipped.cells == 2 * 15 * 15 and machine == "HTC-07" and vary == ()
+    f = tmp_path / "s.toml"
+    f.write_text('[envelope]\naxes = ["g"]\ndirection = [1, 0, 1]\nlevels_g = [3, 5]\n'
+                 '[vary]\n"roll.acceleration" = [4, 6]\n')
+    spec, _, vary = read_study(f)
+    assert spec.axes == ("g",) and spec.levels_g == (3.0, 5.0) and vary == (("roll.acceleration", (4.0, 6.0)),)
+    f.write_text('[envelope]\nlevels_g = {from = 5, to = 2, step = 1}\n')
+    with pytest.raises(ProblemError, match="envelope.levels_g"):
+        read_study(f)
+    f.write_text('[vary]\n"pitch.accel" = [1]\n')
+    with pytest.raises(ProblemError, match="vary.pitch.accel.*unknown key"):
+        read_study(f)
