@@ -47,7 +47,9 @@ from .output.report import (
     summary,
     tracking_table,
     vestibular_text,
+    wrapped,
 )
+from .output.verdict import compare_verdict, demand_verdict, plan_verdict
 from .planners.base import Hooks
 from .study import cli as study_cli
 
@@ -173,6 +175,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     findings = diagnose(problem)
     _print(demand_text(problem))
     _print(findings_text(findings))
+    _print(wrapped(demand_verdict(findings, problem.machine)))
     return EXIT_LIMIT if findings else EXIT_OK
 
 
@@ -380,6 +383,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     if not args.quiet:
         if rows:
             _print(compare_table(rows))
+            _print(wrapped(compare_verdict(main.outcome, problem.machine)))
         else:
             _print_plan(problem, main.plan, main.verification, findings, costs)
         _print(f"report: {report}")
@@ -405,7 +409,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             folder = args.out / m.replace(" ", "_")
             folder.mkdir(exist_ok=True)
             _write_outputs(folder, o.plan, o.info, True, problem.machine)
-        table = {"problem": problem.source, "rows": rows, "findings": [f.as_dict() for f in findings]}
+        table = {"problem": problem.source, "rows": rows, "findings": [f.as_dict() for f in findings],
+                 "verdict": compare_verdict(outcomes["optimal"].outcome, problem.machine)}
         text = json.dumps(jsonable(table), indent=2, allow_nan=False)
         write_atomic(args.out / "compare.json", text + "\n")
     if not args.quiet:
@@ -414,6 +419,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         if findings:
             _print(findings_text(findings))
         _print(compare_table(rows))
+        _print(wrapped(compare_verdict(outcomes["optimal"].outcome, problem.machine)))
     return outcomes["optimal"].code
 
 
@@ -437,6 +443,7 @@ def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | N
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"
     _print(f"violated: {bad}\nbinding: {binding}")
+    _print(wrapped(plan_verdict(Outcome(plan, v, tuple(findings)), problem.machine)))
 
 
 VARIABLE_SETTINGS = {"coupled_weight": 1e6, "rate_weight": 1e6, "cone_deg": 45.0, "regularisation": 1.0,

@@ -110,8 +110,9 @@ def sensitivity_section(info: dict) -> str:
 def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None = None) -> str:
     """The report page: verdict, demand findings, deviations, limit and tracking tables, figures."""
     ok = info["success"]
-    verdict = ("every limit holds and the demand is feasible" if ok
-               else "the plan or the demand breaks a limit, or the solver failed")
+    verdict = info.get("verdict") or (f"exit {info['exit_code']}: " + (
+        "every limit holds and the demand is feasible" if ok
+        else "the plan or the demand breaks a limit, or the solver failed"))
     findings = "".join(f"<li>{html.escape(f['kind'])} on {html.escape(f['axis'])}: "
                        f"{html.escape(f['advice'])} ({html.escape(fmt_windows(tuple(map(tuple, f['windows']))))})</li>"
                        for f in info["demand"]["findings"])
@@ -131,7 +132,8 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
         f"{html.escape(info['method'])}, {info['demand']['samples']} samples at {_num(info['rate_hz'])} Hz"
         + (f", seat reclined {_num(info['demand']['seat_back_deg'])}°" if info["demand"].get("seat_back_deg") else "")
         + ".</p>",
-        f"<p class='verdict {'ok' if ok else 'bad'}'>Exit code {info['exit_code']}: {verdict}.</p>",
+        f"<p class='verdict {'ok' if ok else 'bad'}' id='verdict'>{html.escape(verdict[:1].upper() + verdict[1:])}."
+        "</p>",
         f"<p>Solver: {html.escape(str(solver.get('status', '')))}: {html.escape(str(solver.get('message', '')))}"
         f"; {solver.get('iterations', 0)} iterations; run time {_num(info['run_time_s'])} s.</p>",
         "<h2>Demand</h2>",

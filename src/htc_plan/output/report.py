@@ -43,6 +43,11 @@ def limit_table(v: Verification) -> str:
     return table + f"\n(binding: within {BINDING_RTOL:.0%} of the bound, at least {BINDING_RTOL:g} of its unit)"
 
 
+def wrapped(text: str) -> str:
+    """A long line (a verdict) wrapped to WIDTH columns, continued with an indent."""
+    return textwrap.fill(text, WIDTH, subsequent_indent="  ", break_on_hyphens=False)
+
+
 def departures_text(deps: tuple[Departure, ...], most: int = 8) -> str:
     """The departures in time order, each with its largest error and its causes."""
     lines = []
@@ -131,6 +136,8 @@ def demand_text(problem: Problem) -> str:
 
 def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, object]:
     """The contents of summary.json (a public format: extend, never rename)."""
+    from .verdict import plan_verdict  # (it formats with this module's helpers)
+
     plan, verification, findings = result.plan, result.verification, result.findings
     return {
         "htc_plan_version": htc_plan.__version__,
@@ -144,6 +151,7 @@ def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, o
         "settings": {**problem.settings.as_dict(), **plan.settings, "method": plan.method},
         "success": result.success,
         "exit_code": result.code,
+        "verdict": plan_verdict(result, problem.machine),
         "demand": {
             "duration_s": problem.demand.duration_s,
             "samples": len(plan.t),
