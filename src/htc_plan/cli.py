@@ -115,6 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     cp = sub.add_parser("compare", help="run every planner on a problem and tabulate them side by side")
     cp.add_argument("file", help="problem .toml or demand .csv")
     cp.add_argument("--out", type=Path, help="folder for each plan and compare.json")
+    cp.add_argument("--plot", action="store_true", help="also write compare.png (every plan's G and joints) to --out")
     cp.add_argument("--vs", action="append", default=[], metavar="KEY=VALUE",
                     help="also the optimal plan with this planner setting changed (repeatable), "
                          "e.g. coupled_weight=0.1")
@@ -354,6 +355,9 @@ def _write_pngs(folder: Path, pngs: dict[str, bytes], suffix: str) -> None:
 def cmd_report(args: argparse.Namespace) -> int:
     """Plan (or compare) and write the PNGs, plan.csv, summary.json and one report.html."""
     from .output.htmlpage import page
+    from .output.interactive import compare_figure as interactive_compare
+    from .output.interactive import divs
+    from .output.interactive import plan_figures as interactive_figures
     from .output.plots import compare_figure
 
     problem = _load(args)
@@ -373,13 +377,17 @@ def cmd_report(args: argparse.Namespace) -> int:
         progress.stage("figures")
         pngs = figure_pngs(main, problem)
         rows = None
+        figs = interactive_figures(main.plan, main.verification, problem.machine)
         if args.compare:
-            pngs["compare"] = _png(compare_figure({m: o.plan for m, o in outcomes.items()}))
+            plans = {m: o.plan for m, o in outcomes.items()}
+            pngs["compare"] = _png(compare_figure(plans, problem.machine))
+            figs["compare"] = interactive_compare(plans, problem.machine)
             rows = [compare_row(m, o.outcome, o.info["run_time_s"]) for m, o in outcomes.items()]
+        interactive = divs(figs)
     suffix = _write_outputs(args.out, main.plan, main.info, (main.code == EXIT_OK or args.force), problem.machine)
     _write_pngs(args.out, pngs, suffix)
     report = args.out / f"report{suffix}.html"
-    write_atomic(report, page(main.info, pngs, rows))
+    write_atomic(report, page(main.info, pngs, rows, interactive))
     if not args.quiet:
         if rows:
             _print(compare_table(rows))
@@ -395,6 +403,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     problem = _load(args)
     if args.out is not None:
         _check_writable(args.out)
+    if args.plot and args.out is None:
+        raise ProblemError("command line", "--plot", "", "needs --out DIR for the figure")
     findings = diagnose(problem)
     variants = {f"optimal {text}": _varied(problem, text) for text in args.vs}
     with Progress(args.quiet or args.verbose) as progress:
@@ -413,6 +423,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
                  "verdict": compare_verdict(outcomes["optimal"].outcome, problem.machine)}
         text = json.dumps(jsonable(table), indent=2, allow_nan=False)
         write_atomic(args.out / "compare.json", text + "\n")
+        if args.plot:
+            from .output.plots import compare_figure
+
+            fig = compare_figure({m: o.plan for m, o in outcomes.items()}, problem.machine)
+            write_atomic(args.out / "compare.png", _png(fig))
     if not args.quiet:
         samples = len(problem.demand.grid(problem.rate_hz))
         _print(f"{problem.name}: {samples} samples at {problem.rate_hz:g} Hz")

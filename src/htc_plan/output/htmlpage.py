@@ -1,4 +1,5 @@
-"""One self-contained HTML page (images embedded, no network) from a summary and PNG figures."""
+"""One self-contained HTML page (images and plotly.js embedded, no network) from a summary, PNG
+figures and, optionally, interactive figures (on screen; the PNGs are what prints)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,14 @@ td.violated { background: #fdd; font-weight: bold; } td.binding { background: #f
 .verdict { font-size: 1.2em; padding: 0.5em 0.8em; display: inline-block; }
 .ok { background: #dfd; } .bad { background: #fdd; }
 img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
+figure { margin: 1em 0; } figcaption { font-size: 0.9em; color: #444; }
+.print-only { display: none; }
+@media print { .interactive, .screen-note { display: none; } .print-only { display: block; }
+  figure { break-inside: avoid; } }
 """
+NOSCRIPT = "<noscript><style>.print-only { display: block; } .interactive { display: none; }</style></noscript>"
+# The interactive figure that stands in for each PNG on screen (the PNG still prints).
+TWIN = {"g": "g", "arm": "joints", "gimbal": "joints", "timeline": "timeline", "compare": "compare"}
 
 
 def _num(x: object) -> str:
@@ -107,8 +115,10 @@ def sensitivity_section(info: dict) -> str:
             "<th>re-solved</th></tr>" + "".join(rows) + "</table>")
 
 
-def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None = None) -> str:
-    """The report page: verdict, demand findings, deviations, limit and tracking tables, figures."""
+def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None = None,
+         interactive: dict[str, str] | None = None) -> str:
+    """The report page: verdict, demand findings, deviations, limit and tracking tables, figures
+    (interactive: HTML <div>s by name, shown on screen in place of their PNG twins, see TWIN)."""
     ok = info["success"]
     verdict = info.get("verdict") or (f"exit {info['exit_code']}: " + (
         "every limit holds and the demand is feasible" if ok
@@ -122,11 +132,10 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
                        f"<td>{html.escape(d.get('cause') or ', '.join(d['limits']) or 'none')}</td></tr>"
                        for d in devs)
     solver = info.get("solver") or {}
-    imgs = "".join(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' "
-                   f"src='data:image/png;base64,{base64.b64encode(png).decode()}'>" for name, png in figures.items())
+    imgs = figures_html(info, figures, interactive or {}, compare_rows)
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
-        f"<title>htc-plan report: {html.escape(info['name'])}</title><style>{STYLE}</style></head><body>",
+        f"<title>htc-plan report: {html.escape(info['name'])}</title><style>{STYLE}</style>{NOSCRIPT}</head><body>",
         f"<h1>{html.escape(info['name'])}</h1>",
         f"<p>Problem {html.escape(str(info['problem']))}, machine {html.escape(info['machine'])}, method "
         f"{html.escape(info['method'])}, {info['demand']['samples']} samples at {_num(info['rate_hz'])} Hz"
@@ -150,3 +159,78 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
     parts += ["<h2>What the trainee feels</h2>", vestibular_table(info)]
     parts += ["<h2>Figures</h2>", imgs, "</body></html>"]
     return "\n".join(parts)
+
+
+TITLES = {"g": "G demanded and achieved, and the error", "arm": "Arm", "gimbal": "Roll ring and pitch cabin",
+          "joints": "Arm, roll ring and pitch cabin", "body": "What the trainee feels",
+          "timeline": "When limits bind or break", "compare": "Planners compared"}
+
+
+def _limit(info: dict, name: str) -> dict | None:
+    return next((c for c in info["limits"] if c["name"] == name), None)
+
+
+def _limit_words(info: dict, names: tuple[str, ...]) -> str:
+    """'arm.acceleration ±2.82 rad/s² (binding, peak 2.8 at 22.10 s)', ..."""
+    out = []
+    for n in names:
+        c = _limit(info, n)
+        if c is None:
+            continue
+        bound = f"±{_num(c['high'])}" if c["low"] == -c["high"] else f"{_num(c['low'])} .. {_num(c['high'])}"
+        out.append(f"{n} {bound} {c['unit']} ({_status(c)}, peak {_num(c['peak'])} at {_num(c['peak_time_s'])} s)")
+    return "; ".join(out)
+
+
+def figure_alt(name: str, info: dict, compare_rows: list[dict] | None = None) -> str:
+    """What a figure shows, in words, with its numbers: the alt text of its image."""
+    method = info["method"]
+    if name == "g":
+        axis, e = max(info["tracking"].items(), key=lambda kv: kv[1]["max"])
+        return (f"G demanded (grey band) and achieved (blue) on Gx, Gy, Gz and |G| for the {method} plan, and "
+                f"the error achieved minus demanded on a scale of at least ±0.05 g: the largest error is "
+                f"{_num(e['max'])} g on {axis} at {_num(e['max_time_s'])} s.")
+    if name == "arm":
+        return (f"Arm speed and acceleration of the {method} plan against their limits: "
+                + _limit_words(info, ("arm.speed", "arm.acceleration")) + ".")
+    if name == "gimbal":
+        return (f"Roll and pitch angle, rate and acceleration of the {method} plan against their limits: "
+                + _limit_words(info, ("roll.acceleration", "pitch.acceleration")) + ".")
+    if name == "body":
+        m = (info.get("vestibular") or {}).get("measures", {}).get("|coupled|", {})
+        peak = f"; the cross-coupled part peaks at {_num(m['peak'])} {m['unit']} at {_num(m['peak_time_s'])} s" \
+            if m else ""
+        return (f"G along the body at each cabin point and the cabin's angular rate, angular acceleration and "
+                f"its cross-coupled part in head axes, {method} plan{peak}.")
+    if name == "timeline":
+        broken = [c["name"] for c in info["limits"] if c["violated"]]
+        binding = [c["name"] for c in info["limits"] if c["binding"] and not c["violated"]]
+        return (f"When each limit binds or breaks over the {method} plan: violated: {', '.join(broken) or 'none'}; "
+                f"binding: {', '.join(binding) or 'none'}.")
+    if name == "compare" and compare_rows:
+        errs = ", ".join(f"{r['method']} {_num(r['tracking']['|g|']['max'])} g" for r in compare_rows)
+        return (f"Every planner against the demand (dashed): G per axis, |G| and the size of the G error, and "
+                f"the arm, roll and pitch motion against their limits; largest |G| error: {errs}.")
+    return TITLES.get(name, name)
+
+
+def figures_html(info: dict, figures: dict[str, bytes], interactive: dict[str, str],
+                 compare_rows: list[dict] | None = None) -> str:
+    """Each PNG under its title with an alt text that says what it shows; where it has an
+    interactive twin, the twin on screen (once) and the PNG for print."""
+    parts, placed = [], set()
+    if interactive:
+        parts.append("<p class='screen-note'>Drag to zoom into a stretch (double-click to zoom out), hover to "
+                     "read the values. The printed page shows the same figures as images.</p>")
+    for name, png in figures.items():
+        twin = TWIN.get(name) if TWIN.get(name) in interactive else None
+        if twin is not None and twin not in placed:
+            placed.add(twin)
+            parts.append(f"<figure class='interactive' id='interactive-{twin}'>{interactive[twin]}"
+                         f"<figcaption>{html.escape(TITLES[twin])} (interactive)</figcaption></figure>")
+        alt = figure_alt(name, info, compare_rows)
+        parts.append(f"<figure class='png{' print-only' if twin else ''}' id='figure-{name}'>"
+                     f"<figcaption><h3>{html.escape(TITLES.get(name, name))}</h3></figcaption>"
+                     f"<img alt='{html.escape(alt, quote=True)}' "
+                     f"src='data:image/png;base64,{base64.b64encode(png).decode()}'></figure>")
+    return "".join(parts)

@@ -1,176 +1,288 @@
-"""Figures of a Plan and its Verification, after the paper's Figs 4-7. Each function returns a
-matplotlib Figure (no pyplot state, never shown); the caller saves it."""
+"""Figures of a Plan and its Verification, after the paper's Figs 4-7, drawn to be read at a
+glance: the demand as a wide grey band under the achieved line, an error panel on a scale of at
+least ±0.05 g, limits in view and in the legend (a plan that exceeds them a thousandfold is cut
+at CLIP × the limit, its excursions marked at the edge), the stretches where `verify` finds a
+limit broken shaded red, legends beside the panels. Each function returns a matplotlib Figure
+(no pyplot state, never shown); the caller saves it."""
 
 from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ..checks.verify import Verification
 from ..model.machine import AXES, Machine
 from ..model.plan import Plan, achieved_g, cabin_motion
+from .plotstyle import (
+    ACHIEVED,
+    CLIP,
+    DEMAND,
+    ERROR_MIN_G,
+    G_MIN_SPAN,
+    LABELS,
+    LIMIT,
+    METHOD_COLORS,
+    View,
+    fmt,
+    legend_outside,
+    limit_lines,
+    limit_text,
+    mark_off_scale,
+    shade,
+    spans,
+    view,
+)
 
-LIMIT = {"color": "0.35", "linestyle": "--", "linewidth": 0.9}
-BROKEN = {"color": "tab:red", "marker": "x", "linestyle": "none", "markersize": 5}
-
-
-def _limits(ax, low: float | None, high: float | None, label: str = "limit") -> None:  # noqa: ANN001
-    """Draw the limits that fall within the current view (call after the view is set)."""
-    lo, hi = ax.get_ylim()
-    shown = [v for v in (low, high) if v is not None and np.isfinite(v) and lo <= v <= hi]
-    for i, v in enumerate(shown):
-        ax.axhline(v, label=label if i == 0 else None, **LIMIT)
-
-
-def _broken(ax, t: np.ndarray, x: np.ndarray, low: float, high: float) -> None:  # noqa: ANN001
-    """Mark the samples beyond a limit."""
-    bad = (x > high * (1 + 1e-9)) | (x < low * (1 + 1e-9) if low < 0 else x < low)
-    if bad.any():
-        step = max(1, int(bad.sum() // 400))  # at most a few hundred markers
-        ax.plot(t[bad][::step], x[bad][::step], label="violated", **BROKEN)
-
-
-def _fit(ax, x: np.ndarray, low: float, high: float) -> None:  # noqa: ANN001
-    """Keep the view on the motion; show a limit only when the motion comes near it."""
-    lo, hi = float(np.min(x)), float(np.max(x))
-    pad = 0.1 * max(hi - lo, 1e-3)
-    lo, hi = lo - pad, hi + pad
-    if np.isfinite(low) and low > lo - 0.5 * (hi - lo):
-        lo = min(lo, low - pad)
-    if np.isfinite(high) and high < hi + 0.5 * (hi - lo):
-        hi = max(hi, high + pad)
-    ax.set_ylim(lo, hi)
+ERROR_FLOOR_G = 1e-3  # the compare figure's log error scale starts here
+ERROR_COLORS = {"gx": "tab:purple", "gy": "tab:green", "gz": "tab:blue", "|g|": "0.2"}
 
 
-def _series(ax, t: np.ndarray, x: np.ndarray, low: float | None, high: float | None,  # noqa: ANN001
-            label: str = "limit", view: np.ndarray | None = None) -> None:
-    """Fit the view to x (or view), then draw the limits in view and mark the samples beyond."""
-    if low is None or high is None:
+def _violations(ax, plan: Plan, verification: Verification | None, names: tuple[str, ...]) -> None:  # noqa: ANN001
+    """Shade where verify finds any of the named limits broken."""
+    if verification is None:
         return
-    _fit(ax, x if view is None else view, low, high)
-    _limits(ax, low, high, label)
-    _broken(ax, t, x, low, high)
+    broken = [c for c in verification.checks if c.name in names and c.windows]
+    windows = tuple(w for c in broken for w in c.windows)
+    if windows:
+        shade(ax, windows, float(plan.t[0]), float(plan.t[-1]), "violated: " + ", ".join(c.name for c in broken))
 
 
-def _finish(fig: Figure, axes, title: str, legend: bool = True) -> Figure:  # noqa: ANN001
-    """Grid (and legend) on every axis, time on the bottom one, the title."""
+def _panel(ax, plan: Plan, col: str, low: float | None, high: float | None, unit: str,  # noqa: ANN001
+           verification: Verification | None, checks: tuple[str, ...], *, rate_limit: bool) -> None:
+    """One joint column against its limits: rate limits always in view (cut at CLIP × the
+    limit), range limits once the motion comes near them."""
+    x = plan.column(col)
+    v = view(x, low, high, keep_limits=rate_limit, clip=CLIP if rate_limit else None)
+    ax.plot(plan.t, x, label=col_label(col), **ACHIEVED)
+    ax.set_ylim(v.lo, v.hi)
+    limit_lines(ax, low, high, unit, v)
+    mark_off_scale(ax, plan.t, x, v, unit)
+    _violations(ax, plan, verification, checks)
+    ax.set_ylabel(LABELS[col])
+
+
+def col_label(col: str) -> str:
+    """'arm speed ψ̇' from 'arm speed ψ̇ (rad/s)'."""
+    return LABELS[col].rsplit(" (", 1)[0]
+
+
+def _finish(fig: Figure, axes, title: str) -> Figure:  # noqa: ANN001
+    """Grid and legend (beside the panel) on every axis, time on the bottom one, the title."""
     for ax in axes:
         ax.grid(alpha=0.3)
-        if legend:
-            ax.legend(loc="upper right", fontsize=8)
+        legend_outside(ax)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title, fontsize=11)
     return fig
 
 
-def arm_figure(plan: Plan, machine: Machine) -> Figure:
+def arm_figure(plan: Plan, machine: Machine, verification: Verification | None = None) -> Figure:
     """Arm speed and acceleration with their limits (paper, Fig. 4)."""
-    fig = Figure(figsize=(9, 5.5), layout="constrained")
+    fig = Figure(figsize=(11, 5.5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
-    v, a = machine.arm.max_speed or np.inf, machine.arm.max_acceleration
-    for ax, col, lim, label in ((axes[0], "psi_d", v, "arm speed (rad/s)"),
-                                (axes[1], "psi_dd", a, "arm acceleration (rad/s²)")):
-        x = plan.column(col)
-        ax.plot(plan.t, x, color="tab:blue", linewidth=1.2, label=col.replace("_", " "))
-        _series(ax, plan.t, x, -lim, lim)
-        ax.set_ylabel(label)
+    v, a = machine.arm.max_speed, machine.arm.max_acceleration
+    _panel(axes[0], plan, "psi_d", -v if v else None, v, "rad/s", verification, ("arm.speed",), rate_limit=True)
+    _panel(axes[1], plan, "psi_dd", -a, a, "rad/s²", verification, ("arm.acceleration", "arm.jerk"),
+           rate_limit=True)
     return _finish(fig, axes, f"Arm ({plan.method})")
 
 
-def g_figure(plan: Plan, machine: Machine) -> Figure:
-    """G demanded against achieved on each cabin axis, and |G| (paper, Fig. 5)."""
-    fig = Figure(figsize=(9, 8), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
+def _error_panel(ax, plan: Plan) -> None:  # noqa: ANN001
+    """Achieved minus demanded per axis and in |G|, on a symmetric scale of at least ±ERROR_MIN_G."""
+    err = {a: plan.g[:, i] - plan.g_ref[:, i] for i, a in enumerate(AXES)}
+    err["|g|"] = np.linalg.norm(plan.g, axis=1) - np.linalg.norm(plan.g_ref, axis=1)
+    v = view(np.concatenate(list(err.values())), symmetric=True, min_span=2 * ERROR_MIN_G, clip=None)
+    ax.axhspan(-ERROR_MIN_G, ERROR_MIN_G, color="0.92", zorder=0, label=f"±{ERROR_MIN_G:g} g (deviation threshold)")
+    for a, e in err.items():
+        i = int(np.argmax(np.abs(e)))
+        ax.plot(plan.t, e, color=ERROR_COLORS[a], linewidth=1.0, linestyle="-" if a != "|g|" else ":",
+                label=f"{LABELS[a].split(' ')[0]} (max {abs(e[i]):.3g} g at {plan.t[i]:.2f} s)", zorder=3)
+    ax.set_ylim(v.lo, v.hi)
+    ax.set_ylabel("error, achieved − demanded (g)")
+
+
+def g_figure(plan: Plan, machine: Machine, verification: Verification | None = None) -> Figure:
+    """G demanded against achieved on each cabin axis and |G| (paper, Fig. 5), and the error."""
+    fig = Figure(figsize=(11, 10), layout="constrained")
+    axes = fig.subplots(5, 1, sharex=True, height_ratios=(1, 1, 1.3, 1.3, 1.2))
     for i, (ax, limits) in enumerate(zip(axes[:3], machine.axes, strict=True)):
-        ax.plot(plan.t, plan.g_ref[:, i], color="0.2", linewidth=1.0, linestyle=":", label="demanded")
-        ax.plot(plan.t, plan.g[:, i], color="tab:blue", linewidth=1.2, label="achieved")
-        _series(ax, plan.t, plan.g[:, i], limits.min_g, limits.max_g, "range",
-                view=np.concatenate([plan.g[:, i], plan.g_ref[:, i]]))
-        ax.set_ylabel(f"{AXES[i]} (g)")
+        x, ref = plan.g[:, i], plan.g_ref[:, i]
+        v = view(np.concatenate([x, ref]), limits.min_g, limits.max_g, keep_limits=False, min_span=G_MIN_SPAN,
+                 clip=None)
+        ax.plot(plan.t, ref, label="demanded", **DEMAND)
+        ax.plot(plan.t, x, label="achieved", **ACHIEVED)
+        ax.set_ylim(v.lo, v.hi)
+        limit_lines(ax, limits.min_g, limits.max_g, "g", v, "range")
+        _violations(ax, plan, verification, (f"{AXES[i]}.range", f"{AXES[i]}.onset"))
+        ax.set_ylabel(LABELS[AXES[i]])
     mag, mag_ref = np.linalg.norm(plan.g, axis=1), np.linalg.norm(plan.g_ref, axis=1)
-    axes[3].plot(plan.t, mag_ref, color="0.2", linewidth=1.0, linestyle=":", label="demanded")
-    axes[3].plot(plan.t, mag, color="tab:blue", linewidth=1.2, label="achieved")
-    axes[3].axhline(1.0, label="1 g (|G| >= 1 always)", **LIMIT)
-    axes[3].set_ylabel("|G| (g)")
-    return _finish(fig, axes, f"G in the cabin frame ({plan.method})")
+    v = view(np.concatenate([mag, mag_ref]), 1.0, None, min_span=G_MIN_SPAN, clip=None)
+    axes[3].plot(plan.t, mag_ref, label="demanded", **DEMAND)
+    axes[3].plot(plan.t, mag, label="achieved", **ACHIEVED)
+    axes[3].set_ylim(v.lo, v.hi)
+    limit_lines(axes[3], 1.0, None, "g", v, "|G|")
+    _violations(axes[3], plan, verification, ("g.magnitude",))
+    axes[3].set_ylabel(LABELS["|g|"])
+    _error_panel(axes[4], plan)
+    return _finish(fig, axes, f"G in the cabin frame, demanded and achieved ({plan.method})")
 
 
-def gimbal_figure(plan: Plan, machine: Machine) -> Figure:
+def gimbal_figure(plan: Plan, machine: Machine, verification: Verification | None = None) -> Figure:
     """Roll and pitch: angle, rate, acceleration with the limits (paper, Figs 6 and 7)."""
-    fig = Figure(figsize=(11, 7), layout="constrained")
+    fig = Figure(figsize=(13, 7.5), layout="constrained")
     axes = fig.subplots(3, 2, sharex=True)
     for c, (joint, name) in enumerate(((machine.roll, "phi"), (machine.pitch, "theta"))):
-        rows = ((name, "angle (rad)", joint.min_angle, joint.max_angle),
-                (f"{name}_d", "rate (rad/s)", None, None),
-                (f"{name}_dd", "acceleration (rad/s²)", -joint.max_acceleration, joint.max_acceleration))
-        for r, (col, unit, lo, hi) in enumerate(rows):
-            ax = axes[r, c]
-            x = plan.column(col)
-            ax.plot(plan.t, x, color="tab:blue", linewidth=1.1)
-            _series(ax, plan.t, x, lo, hi)
-            ax.set_ylabel(f"{joint.name} {unit}")
-        _finish(fig, axes[:, c], f"Roll ring and pitch cabin ({plan.method})", legend=False)
+        a = joint.max_acceleration
+        _panel(axes[0, c], plan, name, joint.min_angle, joint.max_angle, "rad", verification,
+               (f"{joint.name}.angle",), rate_limit=False)
+        _panel(axes[1, c], plan, f"{name}_d", None, None, "rad/s", verification, (), rate_limit=False)
+        _panel(axes[2, c], plan, f"{name}_dd", -a, a, "rad/s²", verification,
+               (f"{joint.name}.acceleration", f"{joint.name}.jerk"), rate_limit=True)
+        _finish(fig, axes[:, c], f"Roll ring and pitch cabin ({plan.method})")
     return fig
 
 
-def compare_figure(plans: dict[str, Plan]) -> Figure:
-    """Several plans' G per axis and |G| over the demand."""
-    fig = Figure(figsize=(9, 8), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
+def compare_figure(plans: dict[str, Plan], machine: Machine) -> Figure:
+    """Several plans over the demand: G per axis, |G| and the size of the G error (left); the
+    arm's speed and acceleration, roll angle and acceleration, pitch acceleration (right)."""
+    fig = Figure(figsize=(14, 10), layout="constrained")
+    axes = fig.subplots(5, 2, sharex=True)
     first = next(iter(plans.values()))
-    ref = np.column_stack([first.g_ref, np.linalg.norm(first.g_ref, axis=1)])
-    for i, ax in enumerate(axes):
-        ax.plot(first.t, ref[:, i], color="0.2", linestyle=":", linewidth=1.0, label="demanded")
-        for name, plan in plans.items():
-            y = plan.g[:, i] if i < 3 else np.linalg.norm(plan.g, axis=1)
-            ax.plot(plan.t, y, linewidth=1.1, label=name)
-        ax.set_ylabel(f"{(*AXES, '|G|')[i]} (g)")
-    return _finish(fig, axes, "Planners compared")
+    colors = {m: METHOD_COLORS.get(m, f"C{4 + k}") for k, m in enumerate(plans)}
+    g_of = lambda p, i: p.g[:, i] if i < 3 else np.linalg.norm(p.g, axis=1)  # noqa: E731
+    for i, ax in enumerate(axes[:4, 0]):
+        ref = first.g_ref[:, i] if i < 3 else np.linalg.norm(first.g_ref, axis=1)
+        v = view(np.concatenate([ref, *(g_of(p, i) for p in plans.values())]), 1.0 if i == 3 else None,
+                 min_span=G_MIN_SPAN, clip=None)
+        for m, p in plans.items():
+            ax.plot(p.t, g_of(p, i), color=colors[m], linewidth=1.1, zorder=2)
+        ax.plot(first.t, ref, color="black", linewidth=1.0, linestyle=(0, (4, 3)), zorder=5)  # on top: visible
+        ax.set_ylim(v.lo, v.hi)
+        ax.set_ylabel(LABELS[(*AXES, "|g|")[i]])
+    errs = {m: np.linalg.norm(p.g - p.g_ref, axis=1) for m, p in plans.items()}
+    top = max(ERROR_MIN_G, *(float(e.max()) for e in errs.values())) * 2
+    for m, e in errs.items():  # log scale: 0.07 g beside 1.6 g; below ERROR_FLOOR_G drawn at the floor
+        axes[4, 0].plot(plans[m].t, np.maximum(e, ERROR_FLOOR_G), color=colors[m], linewidth=1.0)
+    axes[4, 0].axhline(ERROR_MIN_G, **LIMIT)
+    axes[4, 0].set_yscale("log")
+    axes[4, 0].set_ylim(ERROR_FLOOR_G, top)
+    axes[4, 0].set_ylabel("|G − demanded| (g, log)")
+    rows = (("psi_d", machine.arm.max_speed, "rad/s"), ("psi_dd", machine.arm.max_acceleration, "rad/s²"),
+            ("phi", None, "rad"), ("phi_dd", machine.roll.max_acceleration, "rad/s²"),
+            ("theta_dd", machine.pitch.max_acceleration, "rad/s²"))
+    for ax, (col, lim, unit) in zip(axes[:, 1], rows, strict=True):
+        xs = {m: p.column(col) for m, p in plans.items()}
+        v = view(np.concatenate(list(xs.values())), -lim if lim else None, lim)
+        for m, x in xs.items():
+            ax.plot(plans[m].t, x, color=colors[m], linewidth=1.0)
+            mark_off_scale(ax, plans[m].t, x, v, unit, color=colors[m], label=False)
+        ax.set_ylim(v.lo, v.hi)
+        if lim:
+            for s in (-1, 1):
+                ax.axhline(s * lim, **LIMIT)
+            cut = f", view cut at ±{CLIP * lim:g}" if v.clipped else ""
+            ax.text(1.0, 1.0, f"limit {limit_text(-lim, lim, unit)}{cut}", transform=ax.transAxes, ha="right",
+                    va="bottom", fontsize=8)
+        ax.set_ylabel(LABELS[col])
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    handles = [Line2D([], [], color="black", linestyle=(0, (4, 3)), label="demanded"),
+               *(Line2D([], [], color=c, label=m) for m, c in colors.items()),
+               Line2D([], [], label=f"limit (error: {ERROR_MIN_G:g} g threshold)", **LIMIT),
+               Line2D([], [], marker="^", color="0.3", linestyle="none", label="off scale (beyond the view)")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9, frameon=False)
+    fig.suptitle("Planners compared", fontsize=11)
+    return fig
 
 
 def timeline_figure(plan: Plan, verification: Verification) -> Figure:
-    """Which limits bind (within 1 %) or break, and when."""
+    """Which limits bind (within 1 %) or break, and when; every stretch at least a few pixels wide."""
     checks = verification.checks
-    fig = Figure(figsize=(9, 0.35 * len(checks) + 1.2), layout="constrained")
+    fig = Figure(figsize=(11, 0.32 * len(checks) + 1.4), layout="constrained")
     ax = fig.subplots()
-    span = (float(plan.t[0]), float(plan.t[-1]))
-    width = max(span[1] - span[0], 1e-9)
+    t0, t1 = float(plan.t[0]), float(plan.t[-1])
     for row, c in enumerate(checks):
         for windows, color in ((c.binding_windows, "tab:orange"), (c.windows, "tab:red")):
-            bars = [(a, max(b - a, width / 800)) for a, b in windows]
-            if bars:
-                ax.broken_barh(bars, (row - 0.35, 0.7), facecolors=color)
+            if windows:
+                ax.broken_barh(spans(windows, t0, t1), (row - 0.38, 0.76), facecolors=color)
+        broken = sum(b - a for a, b in c.windows)
+        dur = f"{broken:.2f} s" if broken >= 0.01 else "< 0.01 s"
+        note = (f"violated {len(c.windows)}×, {dur}" if c.windows
+                else f"binding {len(c.binding_windows)}×" if c.binding_windows else "")
+        ax.text(1.005, row, note, transform=ax.get_yaxis_transform(), va="center", fontsize=8,
+                color="tab:red" if c.windows else "0.3")
     ax.set_yticks(range(len(checks)), [c.name for c in checks], fontsize=8)
-    ax.set_xlim(*span)
-    ax.invert_yaxis()
+    for label, c in zip(ax.get_yticklabels(), checks, strict=True):
+        label.set_color("tab:red" if c.windows else ("0.1" if c.binding_windows else "0.55"))
+    ax.set_xlim(t0, t1)
+    ax.set_ylim(len(checks) - 0.5, -0.5)
     ax.set_xlabel("t (s)")
     ax.grid(axis="x", alpha=0.3)
-    ax.legend(handles=[Patch(color="tab:orange", label="binding (within 1 %)"),
-                       Patch(color="tab:red", label="violated")], loc="upper right", fontsize=8)
+    fig.legend(handles=[Patch(color="tab:orange", label="binding (within 1 % of the limit)"),
+                        Patch(color="tab:red", label="violated (a short one drawn 1/250 of the axis wide)")],
+               loc="outside lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle(f"When limits bind or break ({plan.method})", fontsize=11)
     return fig
+
+
+def _around(main: np.ndarray, every: np.ndarray) -> View:
+    """A view of every around main's range, at most that range's span (at least G_MIN_SPAN) beyond
+    it on either side: a point far off the gimbal centre on a plan that breaks the gimbals' limits
+    may feel thousands of g for a sample."""
+    a, b = float(main.min()), float(main.max())
+    m = max(G_MIN_SPAN, b - a)
+    lo, hi = max(float(every.min()), a - m), min(float(every.max()), b + m)
+    v = view(np.array([lo, hi]), min_span=G_MIN_SPAN, clip=None)
+    return View(v.lo, v.hi, lo > every.min() or hi < every.max())
 
 
 def body_figure(plan: Plan, machine: Machine) -> Figure:
     """What the trainee feels: G along the body (Gz) at each named cabin point, and the cabin's
     angular rate, angular acceleration and its cross-coupled part, in head axes."""
     motion = cabin_motion(plan.joints)
-    fig = Figure(figsize=(9, 8), layout="constrained")
+    fig = Figure(figsize=(11, 8.5), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
-    for name, r in machine.points:
-        axes[0].plot(plan.t, achieved_g(plan.joints, machine, r)[:, 2], lw=1, label=f"{name} {list(r)} m")
-    axes[0].set_ylabel("Gz at body points (g)")
-    for ax, key, label in ((axes[1], "omega", "angular rate (rad/s)"), (axes[2], "alpha", "angular accel. (rad/s²)"),
-                           (axes[3], "coupled", "cross-coupled accel. (rad/s²)")):
-        for a in "xyz":
-            ax.plot(plan.t, motion[f"{key}_{a}"], lw=1, label=f"{a} (head axes)")
+    gz = {name: achieved_g(plan.joints, machine, r)[:, 2] for name, r in machine.points}
+    for (name, r), x in zip(machine.points, gz.values(), strict=True):
+        axes[0].plot(plan.t, x, linewidth=1.0, label=f"{name} {[round(c, 2) for c in r]} m")
+    v = _around(next(iter(gz.values())), np.concatenate(list(gz.values())))
+    axes[0].set_ylim(v.lo, v.hi)
+    for x in gz.values():
+        mark_off_scale(axes[0], plan.t, x, v, "g", label=x is max(gz.values(), key=lambda y: np.abs(y).max()))
+    axes[0].set_ylabel("Gz (g)")
+    axes[0].set_title("G along the body at each cabin point", fontsize=9, loc="left")
+    scale = max(machine.roll.max_acceleration, machine.pitch.max_acceleration)  # what the gimbals may give
+    rows = ((axes[1], "omega", "ω", "ω (rad/s)", "the cabin's angular rate", machine.cabin.max_rate, None),
+            (axes[2], "alpha", "α", "α (rad/s²)", "its angular acceleration", None, scale),
+            (axes[3], "coupled", "coupled α", "coupled α (rad/s²)", "the cross-coupled part of α",
+             machine.cabin.max_coupled, scale))
+    for ax, key, sym, label, title, limit, cut in rows:
+        unit = label.rsplit("(", 1)[1].rstrip(")")
+        data = [motion[f"{key}_{a}"] for a in "xyz"]
+        ref = limit if limit is not None else cut
+        v = view(np.concatenate(data), -ref if ref else None, ref, keep_limits=limit is not None,
+                 clip=CLIP if ref else None)
+        for a, x in zip("xyz", data, strict=True):
+            ax.plot(plan.t, x, linewidth=1.0, label=f"{sym}{a}")
+        ax.set_ylim(v.lo, v.hi)
+        if limit is not None:
+            limit_lines(ax, -limit, limit, unit, v, "limit on the magnitude")
+        off = [x for x in data if (x > v.hi).any() or (x < v.lo).any()]
+        for x in off:
+            mark_off_scale(ax, plan.t, x, v, unit, label=x is max(off, key=lambda y: np.abs(y).max()))
+        if v.clipped and limit is None:
+            ax.plot([], [], " ", label=f"(cut at {CLIP:g} × the gimbals' {fmt(scale)} rad/s²)")
         ax.set_ylabel(label)
+        ax.set_title(f"{title} (head axes)", fontsize=9, loc="left")
     return _finish(fig, axes, f"What the trainee feels ({plan.method})")
 
 
 def plan_figures(plan: Plan, verification: Verification, machine: Machine) -> dict[str, Figure]:
     """The figures of one plan, by file stem."""
-    return {"g": g_figure(plan, machine), "arm": arm_figure(plan, machine),
-            "gimbal": gimbal_figure(plan, machine), "body": body_figure(plan, machine),
+    return {"g": g_figure(plan, machine, verification), "arm": arm_figure(plan, machine, verification),
+            "gimbal": gimbal_figure(plan, machine, verification), "body": body_figure(plan, machine),
             "timeline": timeline_figure(plan, verification)}
