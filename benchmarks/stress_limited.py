@@ -39,6 +39,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     problems = [GENERATORS[args.generator](rng, i) for i in range(args.count)]
     failed, joint_failed, ranges, fallbacks = collections.Counter(), 0, collections.Counter(), 0
+    passed = 0
     flips, flip_plans, times = collections.Counter(), 0, []
     for p in problems:
         start = time.perf_counter()
@@ -46,6 +47,7 @@ def main() -> None:
         times.append(time.perf_counter() - start)
         v = verify(plan, p.machine)
         names = {c.name for c in v.violated}
+        passed += not names
         failed.update(names)
         joint_failed += any(n.split(".")[-1] in JOINT_CHECKS for n in names)
         fallbacks += plan.solver.extra["fallback_steps"]
@@ -58,6 +60,7 @@ def main() -> None:
         flip_plans += any(n_flips.values())
     n = len(problems)
     print(f"# {date.today()} · {platform.machine()} · generator {args.generator} · seed {args.seed} · {n} demands\n")
+    print(f"- plans passing verify: {passed} ({100 * passed / n:.1f} %)")
     print(f"- plans failing verify on a joint check (acceleration, consistency, jerk, angle, speed): "
           f"{joint_failed} ({100 * joint_failed / n:.1f} %)")
     print(f"- plans out of range: roll {ranges['roll']}, pitch {ranges['pitch']}")

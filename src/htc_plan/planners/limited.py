@@ -172,12 +172,16 @@ def arm_targets(target: Plan, vmax: float, amax: float, jmax: float, radial_c: n
 
 
 def follow(goal: np.ndarray, easy: np.ndarray, start: State, dt: float, limits: tuple[float, float, float],
-           bounds: tuple[float, float], radial: np.ndarray | None = None) -> tuple[np.ndarray, int, int]:
+           bounds: tuple[float, float], radial: list[float] | None = None, constant_jerk: bool = False
+           ) -> tuple[np.ndarray, int, int]:
     """One joint's states (n×3) from start along the targets goal: the target's own steps where
     easy and on it, one ruckig step of duration dt toward the next target state elsewhere. Limits:
     rate, acceleration, jerk; the arm (radial given) follows rate and acceleration only, its
-    acceleration limit lowered to radial[i + 1]/|rate|. Returns the states, the steps ruckig
-    declined and the steps braked for the range."""
+    acceleration limit lowered to radial[i + 1]/|rate|. constant_jerk: each ruckig step replaced
+    by the step at one jerk that ends at ruckig's acceleration (ruckig's own step may turn its
+    jerk inside the step, which verify allows only for a joint with a jerk limit; without, the
+    planner still keeps a jerk limit of its own). Returns the states, the steps ruckig declined
+    and the steps braked for the range."""
     n = len(goal)
     vmax, acc_lim, jmax = limits
     arm = radial is not None
@@ -218,7 +222,7 @@ def follow(goal: np.ndarray, easy: np.ndarray, start: State, dt: float, limits: 
         else:
             declined += 1
             new = _fallback(cur, aim, a_lim, jb, dt)
-        if arm:  # one constant jerk over the step, so speed and acceleration agree for any jerk limit
+        if constant_jerk:  # the step at one jerk: its columns agree with no jerk tolerance
             new = advance(cur, (new[2] - cur[2]) / dt, dt)
         if ranged and not stops_inside(new, lo, hi, a_lim, jb):
             braked += 1  # the current state can still stop in range (it always is kept so): stop
@@ -257,7 +261,7 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
             joints[:, j] = start_state
             continue
         rows, nd, nb = follow(goal, easy, start_state, dt, (vel_lim[j], acc_lim[j], jerk_lim[j]), bounds,
-                              radial_c.tolist() if j == 0 else None)
+                              radial_c.tolist() if j == 0 else None, j == 0 and m.arm.max_jerk is None)
         joints[:, j] = rows
         declined, braked = declined + nd, braked + nb
     message = f"followed the analytic targets at {problem.rate_hz:g} Hz"
