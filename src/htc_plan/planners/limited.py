@@ -41,7 +41,6 @@ import time
 
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, RuckigError
-from scipy.interpolate import CubicSpline
 
 from ..model.machine import Machine
 from ..model.plan import Plan, make_plan
@@ -110,6 +109,9 @@ def spline_pieces(t: np.ndarray, angle: np.ndarray, amax: float) -> tuple[np.nda
     difference exceeds amax (a spline through a corner or a jump would ring for many samples on
     both sides). Corners, and runs too short for a spline (< 4 samples), take differences
     instead and pieces of their own (no step of the target is taken as it is there)."""
+    from scipy.interpolate import CubicSpline  # here: it loads scipy.special, which a command
+    # that never runs this planner should not pay for
+
     n = len(t)
     rate, acc = np.zeros(n), np.zeros(n)
     piece = np.arange(n) * 2 + 1  # odd: a sample on its own
