@@ -99,7 +99,8 @@ def test_the_text_and_the_page_name_every_record(short_costs):
     page = sensitivity_section({"sensitivity": records})
     assert "id='sensitivity'" in page and "pitch.jerk" in page
     assert sensitivity_section({}) == ""
-    assert "no limit binds" in sensitivity_text([])
+    assert "no machine limit binds" in sensitivity_text([])
+    assert "not priced: g.magnitude (|G| >= 1 g" in sensitivity_text(records, binding=("g.magnitude", "pitch.jerk"))
 
 
 @pytest.fixture()
@@ -167,3 +168,10 @@ def test_a_binding_g_range_names_its_side(short_problem):
     assert s.changed_value == pytest.approx(0.44) and s.slope < 0
     assert s.now.max_error_g == pytest.approx(0.1, abs=0.01) and s.resolved.max_error_g == pytest.approx(0.06, abs=0.01)
     assert abs(s.predicted.objective - s.resolved.objective) <= 0.1 * (s.now.objective - s.resolved.objective)
+
+
+def test_compare_takes_a_machine_limit_too(short_csv, tmp_path, capsys):
+    assert main(["compare", short_csv, "--machine-limit", "pitch.jerk=88", "--out", str(tmp_path)]) == 0
+    assert "machine: HTC-07 (pitch.jerk=88)" in capsys.readouterr().out
+    info = json.loads((tmp_path / "optimal" / "summary.json").read_text())
+    assert info["machine_variant"] == {"pitch.jerk": 88.0}

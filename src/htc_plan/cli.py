@@ -431,6 +431,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if not args.quiet:
         samples = len(problem.demand.grid(problem.rate_hz))
         _print(f"{problem.name}: {samples} samples at {problem.rate_hz:g} Hz")
+        if args.machine_limit:
+            _print(f"machine: {problem.machine.name}")
         if findings:
             _print(findings_text(findings))
         _print(compare_table(rows))
@@ -449,7 +451,7 @@ def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | N
         _print(findings_text(findings))
     _print(limit_table(v))
     if costs is not None:
-        _print(sensitivity_text(costs))
+        _print(sensitivity_text(costs, binding=tuple(c.name for c in v.binding)))
     _print(tracking_table(v))
     deps = departures(plan, v, problem.machine, findings)
     if deps:

@@ -6,7 +6,15 @@ import math
 
 
 def _pct(new: float, old: float) -> str:
-    return f"{100 * (new - old) / old:+.1f} %" if old and math.isfinite(new) else "-"
+    if not old or not math.isfinite(new):
+        return "-"
+    x = 100 * (new - old) / old
+    return f"{x:+.1f} %" if abs(x) >= 0.1 else f"{x:+.2g} %"
+
+
+NOT_PRICED = {"g.magnitude": "|G| >= 1 g is the arm's physics, not a machine setting",
+              "roll.angle": "no machine key for a gimbal's angle range",
+              "pitch.angle": "no machine key for a gimbal's angle range"}
 
 
 def verb(record: dict) -> str:
@@ -36,16 +44,20 @@ def sensitivity_line(r: dict) -> str:
     return f"{head}: {error}; {objective}{note}"
 
 
-def sensitivity_text(records: list[dict], share: float = 0.1) -> str:
+def sensitivity_text(records: list[dict], share: float = 0.1, binding: tuple[str, ...] = ()) -> str:
     """The ranked list (largest gain of the objective first), with a line saying where the
-    numbers come from."""
+    numbers come from, and the binding limits (names in `binding`) that have no price, and why."""
+    priced = {r["limit"] for r in records}
+    rest = [f"{n} ({NOT_PRICED.get(n, 'no machine key')})" for n in binding if n not in priced]
+    tail = f"\n  not priced: {'; '.join(rest)}" if rest else ""
     if not records:
-        return "what each limit costs: no limit binds (a little more of one would not change the plan)"
+        return "what each limit costs: no machine limit binds (a little more of one would not change the plan)" + tail
     sources = ", ".join(sorted({r["multipliers"] for r in records}))
     if any(r.get("resolved") for r in records):
-        how = f"re-solved; predicted from the multipliers ({sources}) in brackets"
+        how = f"re-solved; in brackets predicted from the multipliers ({sources})"
     else:
         how = f"predicted from the multipliers ({sources}), not re-solved"
-    lines = [f"what each limit costs, {100 * share:g} % more of each ({how}):"]
+    lines = [f"what each limit costs: {100 * share:g} % more of each, ranked by the objective (the weighted",
+             f"squared G error over time; {how}):"]
     lines += [f"  {sensitivity_line(r)}" for r in records]
-    return "\n".join(lines)
+    return "\n".join(lines) + tail
