@@ -1,10 +1,12 @@
 """Whole-process wall times of the htc-plan command (medians of repeated runs), and the import
 time of htc_plan.cli (python -X importtime), as a user meets them.
 
-    python benchmarks/bench_startup.py [--runs 9] [--src SRC]
+    python benchmarks/bench_startup.py [--runs 9] [--src SRC ...]
 
---src puts another source tree first on PYTHONPATH (e.g. an older checkout's src, to compare).
-Prints a Markdown table. The machine may be shared: quote medians, and compare within one run.
+--src puts a source tree first on PYTHONPATH (default: this checkout's src); given more than once
+(e.g. an older checkout's src, then this one), the trees' runs are interleaved, so that both meet
+the same load on a shared machine, and the last column is the ratio of each tree's median to
+the first tree's. Prints a Markdown table: quote medians, and compare within one run.
 """
 
 from __future__ import annotations
@@ -53,17 +55,36 @@ def import_time_ms(env: dict[str, str]) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=9)
-    ap.add_argument("--src", type=Path, default=ROOT / "src", help="source tree to import htc_plan from")
+    ap.add_argument("--src", type=Path, action="append", help="source tree to import htc_plan from (repeatable)")
     args = ap.parse_args()
-    env = dict(os.environ, PYTHONPATH=str(args.src.resolve()), CI="1")
+    trees = args.src or [ROOT / "src"]
+    envs = [dict(os.environ, PYTHONPATH=str(tree.resolve()), CI="1") for tree in trees]
+    names = [f"tree {i + 1}" for i in range(len(trees))]
+    for name, tree in zip(names, trees, strict=True):
+        print(f"{name}: {tree}")
+    print("\n| command | tree | median s | min s | runs | median / tree 1 |\n| --- | --- | --- | --- | --- | --- |")
     with tempfile.TemporaryDirectory() as out:
-        print("| command | median s | min s | runs |\n| --- | --- | --- | --- |")
         for label, cmd in commands(out):
-            wall(cmd, env)  # once to warm the file cache (and the optimal planner's compiled functions)
-            times = [wall(cmd, env) for _ in range(args.runs)]
-            print(f"| {label} | {statistics.median(times):.3f} | {min(times):.3f} | {args.runs} |", flush=True)
-    ms = [import_time_ms(env) for _ in range(args.runs)]
-    print(f"| import htc_plan.cli (-X importtime, ms) | {statistics.median(ms):.0f} | {min(ms):.0f} | {args.runs} |")
+            for env in envs:
+                wall(cmd, env)  # once to warm the file cache (and the optimal planner's compiled functions)
+            times: list[list[float]] = [[] for _ in envs]
+            for _ in range(args.runs):
+                for k, env in enumerate(envs):
+                    times[k].append(wall(cmd, env))
+            _rows(label, names, times, "{:.3f}")
+    ms: list[list[float]] = [[] for _ in envs]
+    for _ in range(args.runs):
+        for k, env in enumerate(envs):
+            ms[k].append(import_time_ms(env))
+    _rows("import htc_plan.cli (-X importtime, ms)", names, ms, "{:.0f}")
+
+
+def _rows(label: str, names: list[str], times: list[list[float]], fmt: str) -> None:
+    first = statistics.median(times[0])
+    for name, ts in zip(names, times, strict=True):
+        med = statistics.median(ts)
+        print(f"| {label} | {name} | {fmt.format(med)} | {fmt.format(min(ts))} | {len(ts)} | "
+              f"{med / first:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -70,13 +70,30 @@ def _march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return np.array(w), np.array(a), np.array(reset)
 
 
+_LAST_REVERSAL: dict[tuple[float, bytes], tuple[np.ndarray, np.ndarray]] = {}  # one entry: see arm_reversal
+
+
 def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Arm speed and acceleration (rad/s, rad/s²) exact in |G|, by a backward then a forward pass.
 
     The backward pass B marches 6.8 in reversed time (offsets become onsets). The forward pass
     marches 6.8 from the first sample but never above B: where B is lower, or 6.8 has no real
     root, it takes B's state, so the arm slows down ahead of each offset.
+
+    The last result is kept (copies handed out): diagnose and the analytic warm start of one
+    plan march the same k, a Python loop of ~4 µs a sample.
     """
+    key = (float(dt), np.ascontiguousarray(k, dtype=float).tobytes())
+    if key in _LAST_REVERSAL:
+        w, a = _LAST_REVERSAL[key]
+        return w.copy(), a.copy()
+    w, a = _reversal(k, dt)
+    _LAST_REVERSAL.clear()
+    _LAST_REVERSAL[key] = (w.copy(), a.copy())
+    return w, a
+
+
+def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     wb, ab, _ = _march(k[::-1], dt)
     wbl, abl, ks = wb[::-1].tolist(), (-ab[::-1]).tolist(), k.tolist()
     w, a = [wbl[0]], [abl[0]]
