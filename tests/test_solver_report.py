@@ -8,12 +8,15 @@ import sys
 import numpy as np
 import pytest
 
+from htc_plan.checks.outcome import outcome
 from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
 from htc_plan.optimal.planner import plan_optimal
 from htc_plan.optimal.status import SolverStatus
-from htc_plan.output.report import WIDTH, compare_table, solver_text
+from htc_plan.output.files import jsonable
+from htc_plan.output.htmlpage import page
+from htc_plan.output.report import WIDTH, compare_table, solver_text, summary
 from htc_plan.planners.analytic import plan_analytic
 
 M = default_machine()
@@ -48,9 +51,12 @@ def test_iterations_add_up_over_guesses_and_handovers():
 
 
 def test_a_marching_planner_reports_no_iterations():
-    plan = plan_analytic(Problem("step", M, STEP))
+    problem = Problem("step", M, STEP)
+    plan = plan_analytic(problem)
     assert plan.solver.iterations == 0 and plan.solver.extra["steps"] == len(plan.t)
     assert "iteration" not in solver_text(plan)
+    info = jsonable(summary(problem, outcome(plan, M), 0.0))
+    assert "iterations" not in page(info, {})
 
 
 @pytest.mark.parametrize("option", [["--solver", "ipopt"], ["--max-iter", "5"], ["--warm-start", "analytic"],

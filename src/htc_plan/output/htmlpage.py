@@ -144,7 +144,8 @@ def page(info: dict, figures: dict[str, bytes], compare_rows: list[dict] | None 
         f"<p class='verdict {'ok' if ok else 'bad'}' id='verdict'>{html.escape(verdict[:1].upper() + verdict[1:])}."
         "</p>",
         f"<p>Solver: {html.escape(str(solver.get('status', '')))}: {html.escape(str(solver.get('message', '')))}"
-        f"; {solver.get('iterations', 0)} iterations; run time {_num(info['run_time_s'])} s.</p>",
+        + (f"; {solver.get('iterations', 0)} iterations" if info["method"] == "optimal" else "")
+        + f"; run time {_num(info['run_time_s'])} s.</p>",
         "<h2>Demand</h2>",
         f"<ul>{findings}</ul>" if findings else "<p>No infeasibility found in the demand.</p>",
     ]
