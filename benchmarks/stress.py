@@ -1,7 +1,8 @@
 """Stress run: plan many seeded random demands, feasible and not, and count how many succeeded,
 how many failed with a reason, how many plans marked successful broke a limit on the output grid
 (which must be 0), by verify and by the independent checker of the tests (tests/oracle.py, which
-judges the angle columns alone), how often the banded solver handed a demand to IPOPT, and the planning times.
+judges the angle columns alone), how often the banded solver handed a demand to IPOPT, and the planning times
+(wall, and CPU: the process time of the plan, which other load on the machine changes less).
 
     python benchmarks/stress.py [--count 1000] [--seed 7] [--generator mixed|ramps|wide] [--compare-ipopt 200]
                                 [--workers 2]
@@ -97,17 +98,18 @@ GENERATORS = {"mixed": mixed_problem, "ramps": ramps_problem, "wide": wide_probl
 
 def run_one(method: str, p: Problem, limits: object) -> dict[str, object]:
     """One demand planned by one method, judged by verify and by the oracle; never raises."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         plan = planner(method)(p.with_settings(method=method))
     except Exception as exc:  # noqa: BLE001 - a crash is what the stress run counts
-        return {"name": p.name, "time": time.perf_counter() - start, "crash": f"{type(exc).__name__}: {exc}"}
-    elapsed = time.perf_counter() - start
+        return {"name": p.name, "time": time.perf_counter() - start, "cpu": time.process_time() - cpu,
+                "crash": f"{type(exc).__name__}: {exc}"}
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     success = bool(plan.solver.success)
     found = judge_plan(plan, limits) if success else []
-    return {"name": p.name, "time": elapsed, "crash": "", "success": success, "ok": verify(plan, p.machine).ok,
-            "oracle": [str(f) for f in found[:3]], "handed": list((plan.solver.extra or {}).get("fallbacks_to_ipopt")
-                                                                    or []),
+    handed = list((plan.solver.extra or {}).get("fallbacks_to_ipopt") or [])
+    return {"name": p.name, "time": elapsed, "cpu": cpu, "crash": "", "success": success,
+            "ok": verify(plan, p.machine).ok, "oracle": [str(f) for f in found[:3]], "handed": handed,
             "objective": plan.solver.objective, "reason": plan.solver.message.split(":")[0].split(";")[-1].strip()[:60]}
 
 
@@ -153,16 +155,17 @@ def main() -> None:
           f"{args.count} demands, {infeasible} of them infeasible before planning · "
           f"{f'{args.workers} dask workers' if args.workers else 'serial'}\n")
     print("| method | succeeded | failed with a reason | crashed | successful but broke a limit | ... by the oracle | "
-          "handed to IPOPT | median s | 90th s | 99th s | max s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "handed to IPOPT | median s | 90th s | 99th s | max s | median CPU s | max CPU s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     limits = read_limits()
     objectives: dict[str, float] = {}
     slow: list[tuple[float, str, list[str]]] = []
     for method in args.methods:
-        counts, reasons, times = collections.Counter(), collections.Counter(), []
+        counts, reasons, times, cpus = collections.Counter(), collections.Counter(), [], []
         handed_over = collections.Counter()
         for r in records(method, problems, limits, client):
             times.append(r["time"])
+            cpus.append(r["cpu"])
             if r["crash"]:
                 counts["crash"] += 1
                 print(f"crash: {method} {r['name']}: {r['crash']}", file=sys.stderr)
@@ -185,9 +188,9 @@ def main() -> None:
         q = np.percentile(times, [50, 90, 99])
         print(f"| {method} | {counts['success']} | {counts['failed']} | {counts['crash']} | {counts['broke']} | "
               f"{counts['oracle']} | {counts['handed']} | "
-              f"{q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {max(times):.2f} |")
+              f"{q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {max(times):.2f} | {np.median(cpus):.3f} | {max(cpus):.2f} |")
         for reason, n in reasons.most_common(4):
-            print(f"|  | | {n}: {reason} | | | | | | | | |")
+            print(f"|  | | {n}: {reason} | | | | | | | | | | |")
         if counts["handed"]:
             why = ", ".join(f"{n} {status}" for status, n in handed_over.most_common())
             print(f"\n{method}: the banded solver handed {counts['handed']} demands to IPOPT ({why})\n")
