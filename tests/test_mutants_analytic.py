@@ -66,9 +66,11 @@ def test_pitch_is_held_where_it_does_not_act(htc07):
     assert np.all(flat.column("theta") == 0.0) and np.abs(flat.g - flat.g_ref).max() < 1e-9
 
 
-def test_report_names_what_breaks(plan):
+def test_report_names_what_breaks(verification_problem):
     """The verification profile's exact plan breaks the pitch acceleration limit at the corners:
-    unsuccessful (False, not merely falsy), the message names the limit, the time is measured."""
+    unsuccessful (False, not merely falsy), the message names the limit, the time is measured.
+    (Planned here, not by the module's fixture, so that a mutation run links this test to it.)"""
+    plan = plan_analytic(verification_problem)
     assert plan.solver.success is False
     assert "breaks" in plan.solver.message and "pitch.acceleration" in plan.solver.message
     assert plan.solver.iterations == len(plan.t) and plan.solver.solve_s > 0.0

@@ -37,6 +37,7 @@ def test_each_cabin_limit_alone_is_checked(beyond_16g, limits):
     name = "cabin.rate" if limits.max_rate is not None else "cabin.coupled"
     assert [c.name for c in v.checks if c.name.startswith("cabin.")] == [name]
     assert v.check(name).violated
+    assert v.check(name).unit == ("rad/s" if name == "cabin.rate" else "rad/s²")
 
 
 def constant_jerk_plan(jerk: float, n: int = 200, dt: float = 0.005):
