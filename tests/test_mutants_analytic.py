@@ -73,4 +73,4 @@ def test_report_names_what_breaks(verification_problem):
     plan = plan_analytic(verification_problem)
     assert plan.solver.success is False
     assert "breaks" in plan.solver.message and "pitch.acceleration" in plan.solver.message
-    assert plan.solver.iterations == len(plan.t) and plan.solver.solve_s > 0.0
+    assert plan.solver.extra["steps"] == len(plan.t) and plan.solver.solve_s > 0.0

@@ -52,7 +52,7 @@ def test_starts_on_the_target_and_reports_its_steps():
     plan, target = plan_limited(p), plan_analytic(p)
     assert plan.joints[0, 3] == target.joints[0, 3] and plan.joints[0, 6] == target.joints[0, 6]
     assert target.joints[1, 3] != target.joints[0, 3]
-    assert plan.method == "limited" and plan.solver.iterations == len(plan.t) - 1
+    assert plan.method == "limited" and plan.solver.extra["steps"] == len(plan.t) - 1
 
 
 def test_gimbal_jerks_keep_their_limits(verification_problem):
@@ -79,7 +79,7 @@ def test_a_fallback_step_keeps_its_states_consistent():
 
 
 @pytest.mark.xfail(strict=False, reason="limited planner (planners/limited.py), issue 14: on a 17 g demand the arm "
-                   "reaches 4.465 rad/s, past the 4.42 rad/s top speed its docstring says always holds")
+                   "reaches 4.468 rad/s at 2.96 s, past the 4.42 rad/s top speed its docstring says holds")
 def test_arm_speed_holds_on_a_demand_beyond_the_ceiling():
     m = default_machine()
     t = np.array([0.0, 1.0, 3.0, 6.0])
