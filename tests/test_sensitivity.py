@@ -62,12 +62,14 @@ def test_a_limit_that_does_not_bind_costs_nothing(short_solved):
         assert abs(s.predicted.max_error_g - s.now.max_error_g) <= 1e-6, s.key
 
 
-def test_ipopt_multipliers_agree_with_the_banded_ones(short_problem, short_solved):
+@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
+def test_shooting_multipliers_agree_with_the_banded_ones(short_problem, short_solved, solver):
     """The same NLP's multipliers from two solvers (casadi's lam_g sign convention converted)."""
-    ip = sensitivities(solved_of(short_problem, solver="ipopt"), keys=["pitch.jerk"])[0]
+    other = sensitivities(solved_of(short_problem, solver=solver), keys=["pitch.jerk"])[0]
     banded = sensitivities(short_solved, keys=["pitch.jerk"])[0]
-    assert ip.multipliers == "ipopt"
-    assert ip.slope == pytest.approx(banded.slope, rel=1e-3)
+    assert other.multipliers == solver
+    assert other.slope == pytest.approx(banded.slope, rel=1e-3)
+    assert other.predicted.objective == pytest.approx(banded.predicted.objective, rel=1e-5)
 
 
 def test_no_multipliers_to_trust_means_no_prediction(short_solved):

@@ -3,7 +3,7 @@
 For a limit L of the machine (a key of `model.variants`, e.g. `pitch.acceleration`) raised by a
 share (default 10 %) to L':
 
-- predicted objective (first order, from the multipliers): J* + ΔL(p), the change of the
+- predicted objective, from the multipliers: J* + ΔL(p), the change of the
   Lagrangian L = f + Σ λ_high·(d − high) − Σ λ_low·(d − low) at the optimal point when the
   machine's data change from p to p' (envelope theorem: dJ*/dp = ∂L/∂p at the optimum). For a
   limit that enters as a bound only this is −Σ λ·Δbound (scaled rows), so that raising a binding
@@ -11,7 +11,10 @@ share (default 10 %) to L':
   jerks' regularisation) or the rows (the arm's length) is handled by the same difference. The
   problem is one NLP over the whole grid (the banded solver's "windows" are the variables each
   interval sees, not separate solves), so each row has one multiplier and a limit's multiplier
-  is the plain sum over its rows.
+  is the plain sum over its rows. That is the first-order prediction (`objective_first_order`);
+  the one reported (`objective`) integrates dJ*/dp by the trapezoid rule between the optimum
+  and the point of the sensitivity step below, with that step's multipliers: second order, and
+  exact for a quadratic value function (a squared error that a wider G range shrinks).
 - predicted largest G error: the plan after one Newton step of the interior-point method on
   the changed problem from the optimal point, its multipliers and slacks kept (the linearised
   KKT system with the bounds moved: the parametric sensitivity step of sIPOPT, Pirnay,

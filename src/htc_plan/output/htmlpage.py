@@ -108,10 +108,12 @@ def sensitivity_section(info: dict) -> str:
         rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
     sources = html.escape(", ".join(sorted({r["multipliers"] for r in records})))
     return ("<h2>What each limit costs</h2><p>Each binding limit raised by 10 % (a G range's bottom "
-            f"lowered), largest gain first. Predicted to first order from the optimal plan's multipliers "
-            f"({sources}); re-solved: the optimal planner run afresh on the changed machine. Objective in "
-            "g²·s, errors in g.</p><table id='sensitivity'><tr><th>change</th><th>limit</th>"
-            "<th>max error now</th><th>predicted</th><th>re-solved</th><th>objective now</th><th>predicted</th>"
+            f"lowered), largest gain first. Predicted from the optimal plan's multipliers ({sources}): "
+            "the objective by dJ/d(limit) integrated from the optimum over one sensitivity step, the "
+            "largest error from the plan after that step; re-solved: the optimal planner run afresh on the "
+            "changed machine. Objective in g²·s, errors in g.</p>"
+            "<table id='sensitivity'><tr><th>change</th><th>limit</th><th>max error now</th>"
+            "<th>predicted</th><th>re-solved</th><th>objective now</th><th>predicted</th>"
             "<th>re-solved</th></tr>" + "".join(rows) + "</table>")
 
 
