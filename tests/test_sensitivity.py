@@ -3,6 +3,7 @@
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 import htc_plan
@@ -177,3 +178,19 @@ def test_compare_takes_a_machine_limit_too(short_csv, tmp_path, capsys):
     assert "machine: HTC-07 (pitch.jerk=88)" in capsys.readouterr().out
     info = json.loads((tmp_path / "optimal" / "summary.json").read_text())
     assert info["machine_variant"] == {"pitch.jerk": 88.0}
+
+
+def test_the_hand_over_keeps_multipliers_of_the_same_rows(short_problem, short_solved):
+    """IPOPT continuing on the spline NLP from the banded optimum (the hand-over path) hands back
+    the same multipliers, row by row (its lam_g laid out interval by interval)."""
+    from htc_plan.optimal.backends import Options, backend
+    from htc_plan.optimal.planner import terms_of
+
+    s = short_problem.settings
+    b = backend(short_problem.machine, short_solved.grid, terms_of(short_problem),
+                Options(s.solver, s.max_iter, s.tol, None, False))
+    more = b.continue_with_ipopt(short_solved.task, short_solved.solution.y, short_solved.factors)
+    d0, d1 = short_solved.solution.duals, more.duals
+    assert more.converged and d1.source == "ipopt"
+    signed = d0.high - d0.low
+    assert np.abs((d1.high - d1.low) - signed).max() <= 1e-3 * np.abs(signed).max()
