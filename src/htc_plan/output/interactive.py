@@ -211,7 +211,7 @@ def timeline_figure(plan: Plan, verification: Verification) -> go.Figure:
     fig.update_yaxes(categoryorder="array", categoryarray=[c.name for c in checks][::-1], type="category",
                      range=[-0.5, len(checks) - 0.5])
     fig.update_xaxes(range=[t0, t1], title_text="t (s)")
-    fig.update_layout(height=28 * len(checks) + 140, template="plotly_white", hovermode="closest",
+    fig.update_layout(height=28 * len(checks) + 140, template="plotly_white", hovermode="closest", showlegend=True,
                       margin={"l": 140, "r": 20, "t": 50, "b": 40},
                       legend={"orientation": "h", "y": 1.02, "x": 1, "xanchor": "right", "yanchor": "bottom"},
                       title={"text": f"When limits bind (within 1 %) or break ({plan.method})", "x": 0.01})

@@ -185,7 +185,7 @@ def compare_figure(plans: dict[str, Plan], machine: Machine) -> Figure:
             cut = f", view cut at ±{CLIP * lim:g}" if v.clipped else ""
             ax.text(1.0, 1.0, f"limit {limit_text(-lim, lim, unit)}{cut}", transform=ax.transAxes, ha="right",
                     va="bottom", fontsize=8)
-        ax.set_ylabel(LABELS[col])
+        ax.set_ylabel(LABELS[col], fontsize=9)
     for ax in axes.flat:
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
@@ -229,12 +229,12 @@ def timeline_figure(plan: Plan, verification: Verification) -> Figure:
     return fig
 
 
-def _around(main: np.ndarray, every: np.ndarray) -> View:
-    """A view of every around main's range, at most that range's span (at least G_MIN_SPAN) beyond
-    it on either side: a point far off the gimbal centre on a plan that breaks the gimbals' limits
-    may feel thousands of g for a sample."""
-    a, b = float(main.min()), float(main.max())
-    m = max(G_MIN_SPAN, b - a)
+def _around(every: np.ndarray) -> View:
+    """A view of the values that last (0.5 % to 99.5 % of the samples, with half that span, at least
+    G_MIN_SPAN, of margin): a point far off the gimbal centre on a plan that breaks the gimbals'
+    limits may feel thousands of g for a sample, which then lies off scale."""
+    a, b = (float(q) for q in np.percentile(every, [0.5, 99.5]))
+    m = 0.5 * max(G_MIN_SPAN, b - a)
     lo, hi = max(float(every.min()), a - m), min(float(every.max()), b + m)
     v = view(np.array([lo, hi]), min_span=G_MIN_SPAN, clip=None)
     return View(v.lo, v.hi, lo > every.min() or hi < every.max())
@@ -249,7 +249,7 @@ def body_figure(plan: Plan, machine: Machine) -> Figure:
     gz = {name: achieved_g(plan.joints, machine, r)[:, 2] for name, r in machine.points}
     for (name, r), x in zip(machine.points, gz.values(), strict=True):
         axes[0].plot(plan.t, x, linewidth=1.0, label=f"{name} {[round(c, 2) for c in r]} m")
-    v = _around(next(iter(gz.values())), np.concatenate(list(gz.values())))
+    v = _around(np.concatenate(list(gz.values())))
     axes[0].set_ylim(v.lo, v.hi)
     for x in gz.values():
         mark_off_scale(axes[0], plan.t, x, v, "g", label=x is max(gz.values(), key=lambda y: np.abs(y).max()))
