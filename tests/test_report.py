@@ -113,6 +113,7 @@ def test_view_rules():
     assert excursions(np.arange(5.0), np.array([0, 50, 60, 0, -40.0]), v) == [(2.0, 60.0), (4.0, -40.0)]
     assert view(np.array([0.001]), symmetric=True, min_span=0.1).hi >= 0.05
     assert spans(((1.0, 1.0),), 0.0, 100.0, 1 / 200) == [(0.75, 0.5)]
+    assert spans(((0.0, 0.0), (100.0, 100.0)), 0.0, 100.0, 1 / 200) == [(0.0, 0.5), (99.5, 0.5)]  # inside
 
 
 def test_thin_keeps_every_sample_within_its_tolerance():

@@ -95,12 +95,12 @@ def limit_text(low: float | None, high: float | None, unit: str) -> str:
 def spans(windows: tuple[tuple[float, float], ...], t0: float, t1: float, frac: float = 1 / 250
           ) -> list[tuple[float, float]]:
     """(start, width) of each window, at least frac of the time axis wide (a 5 ms violation in a
-    60 s plan is still a few pixels), centred on the window."""
+    60 s plan is still a few pixels), centred on the window, or moved just inside the axis at its ends."""
     least = frac * max(t1 - t0, 1e-9)
     out = []
     for a, b in windows:
         w = max(b - a, least)
-        out.append((max(t0, (a + b) / 2 - w / 2), w))
+        out.append((min(max(t0, (a + b) / 2 - w / 2), t1 - w), w))  # whole within the axis
     return out
 
 
