@@ -16,7 +16,7 @@ from ..model.plan import Plan
 from .plotstyle import CLIP, ERROR_MIN_G, G_MIN_SPAN, LABELS, View, excursions, limit_text, spans, view
 
 ERROR_FLOOR_G = 1e-3  # the compare figure's log error scale starts here
-THIN_TOL = 1e-3     # a thinned trace departs from the plan by at most this fraction of its panel's height
+THIN_TOL = 2e-3     # a thinned trace departs from the plan by at most this fraction of its panel's height
 MAX_POINTS = 2500   # and keeps at most this many points (the worst departures first)
 BACKBONE = 1000     # evenly spaced samples every panel keeps besides (a hover on a long hold finds one)
 COLORS = {"analytic": "#ff7f0e", "limited": "#2ca02c", "optimal": "#1f77b4", "demanded": "#999999",
