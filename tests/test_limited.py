@@ -129,6 +129,17 @@ def test_consistent_across_the_hand_overs_at_a_range_bound():
     assert np.abs(np.diff(plan.column("theta_d"))).max() < 8.0 * p.dt * 1.01  # no rate jump
 
 
+def test_arm_keeps_its_top_speed_beyond_the_ceiling():
+    """A 17 g demand, beyond the 16 g ceiling of the arm's top speed (4.42 rad/s): at 2.82 rad/s²
+    and 12.26 rad/s³ the acceleration takes 0.23 s to ramp out, adding a²/(2J) = 0.32 rad/s, so
+    the arm starts ramping it out before the top speed (the old plan reached 4.468 rad/s)."""
+    t = np.array([0.0, 1.0, 3.0, 6.0])
+    g = np.array([[0, 0, 1.4], [0, 0, 1.4], [0, 0, 17.0], [0, 0, 17.0]])
+    plan = plan_limited(Problem("17g", M, Demand(t, g)))
+    assert keeps_joint_limits(plan, M) == [] and not verify(plan, M).check("arm.speed").violated
+    assert plan.column("psi_d").max() == pytest.approx(M.arm.max_speed, abs=1e-3)
+
+
 def test_a_target_moves_by_whole_turns_into_the_range():
     """A target spanning less than the range minus a turn is moved whole; one spanning more
     changes turn where it leaves, and only there."""

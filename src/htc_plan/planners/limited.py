@@ -23,8 +23,9 @@ Limits handed to ruckig, per output step:
   one from which the time-optimal jerk-limited stop stays in range (braking.py); a step that
   would leave none is replaced by one step of that stop (ruckig itself does not plan position
   limits).
-- arm (velocity interface): its top speed; its acceleration limit, lowered where the radial
-  load would change too fast: d(Gx0)/dt = 2·d·ψ̇·ψ̈/g <= L, so |ψ̈| <= L·g/(2·d·|ψ̇|), with L the
+- arm (velocity interface): its top speed, by ramping the acceleration out at the jerk limit
+  early enough (the velocity interface itself overshoots it); its acceleration limit, lowered
+  where the radial load would change too fast: d(Gx0)/dt = 2·d·ψ̇·ψ̈/g <= L, so |ψ̈| <= L·g/(2·d·|ψ̇|), with L the
   onset limit of the axis that carries most of the demanded load at that moment; and a jerk
   limit from the tangential load: d(Gy0)/dt = −d·jerk/g, which the pitch compensation turns
   into Gx and Gz, so |jerk| <= min(Lx, Lz)·g/d, and no more than the arm's own jerk limit.
@@ -159,17 +160,20 @@ def angle_targets(t: np.ndarray, angle: np.ndarray, lo: float, hi: float, amax: 
 def arm_targets(target: Plan, vmax: float, amax: float, jmax: float, radial_c: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The arm's targets (n×3: angle unused, speed rad/s, acceleration rad/s²) and for each step
-    whether the arm may take it as it is: within the speed, the (radial) acceleration and the jerk
-    limit, and its speed change explained by an acceleration between the step's two ends'."""
+    whether the arm may take it as it is: within the (radial) acceleration and the jerk limit,
+    within the top speed even once its acceleration is ramped out at the jerk limit, and its speed
+    change explained by an acceleration between the step's two ends'."""
     t, w, a = target.t, target.column("psi_d"), target.column("psi_dd")
     dt = np.diff(t)
     amax_on = np.minimum(amax, radial_c / np.maximum(np.abs(w), 1e-12))
     mean = np.diff(w) / dt
     slack = 1e-9 * (1.0 + np.abs(mean))
     explained = (mean >= np.minimum(a[1:], a[:-1]) - slack) & (mean <= np.maximum(a[1:], a[:-1]) + slack)
+    coast = np.abs(w + a * np.abs(a) / (2.0 * min(jmax, FINITE_JERK)))  # speed once a is ramped out
     easy = ((np.abs(a[1:]) <= amax_on[:-1]) & (np.abs(np.diff(a)) <= jmax * dt * (1 + 1e-9)) & explained
-            & (np.abs(w[1:]) <= vmax))
+            & (coast[1:] <= vmax))
     goal = np.column_stack([np.zeros_like(w), np.clip(w, -vmax, vmax), np.clip(a, -amax, amax)])
+    goal[np.abs(w) >= vmax, 2] = 0.0  # hold the top speed
     return goal, easy
 
 
@@ -224,6 +228,10 @@ def follow(goal: np.ndarray, easy: np.ndarray, start: State, dt: float, limits: 
         else:
             declined += 1
             new = _fallback(cur, aim, a_lim, jb, dt)
+        if arm and abs(new[1] + new[2] * abs(new[2]) / (2.0 * jb)) > vmax:
+            # the speed the acceleration would still add, ramped out at the jerk limit, would pass
+            # the top speed (ruckig's velocity interface does not keep it): ramp it out now
+            new = advance(cur, -min(jb, abs(cur[2]) / dt) * math.copysign(1.0, cur[2]), dt)
         if constant_jerk:  # the step at one jerk: its columns agree with no jerk tolerance
             new = advance(cur, (new[2] - cur[2]) / dt, dt)
         if ranged and not stops_inside(new, lo, hi, a_lim, jb):
