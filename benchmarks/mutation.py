@@ -1,7 +1,8 @@
 """Mutation testing of the physics and checking modules with mutmut (pip install '.[mutation]'),
 a seeded sample of mutants per module, one worker; not in CI. From the repository's root:
 
-    CI=1 python benchmarks/mutation.py [--per-module 60] [--seed 14] [--only NAME ...]
+    CI=1 python benchmarks/mutation.py [--per-module 50] [--seed 14] [--modules planners/limited ...]
+                                       [--only NAME ...]
 
 Configuration (modules, the fast test subset) in pyproject.toml, [tool.mutmut]; the mutants and
 their results in mutants/ (not committed). Prints per module the sampled mutants, killed (a test
@@ -38,7 +39,8 @@ def mutmut(*names: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--per-module", type=int, default=60)
+    ap.add_argument("--per-module", type=int, default=50)
+    ap.add_argument("--modules", nargs="+", default=list(MODULES), choices=MODULES)
     ap.add_argument("--seed", type=int, default=14)
     ap.add_argument("--only", nargs="*", default=None)
     args = ap.parse_args()
@@ -49,7 +51,7 @@ def main() -> None:
             mutmut("htc_plan.no_such_module.none")  # generate the mutants and map tests to functions only
         rng = random.Random(args.seed)
         names = []
-        for m in MODULES:
+        for m in args.modules:
             keys = sorted(meta(m))
             names += rng.sample(keys, min(args.per_module, len(keys)))
     mutmut(*names)
@@ -57,7 +59,7 @@ def main() -> None:
     print("| module | mutants (sampled of all) | killed | timed out | survived | no tests | score |")
     print("|---|---|---|---|---|---|---|")
     survivors = []
-    for m in MODULES:
+    for m in args.modules:
         codes = {k: v for k, v in meta(m).items() if k in chosen}
         k = sum(v in KILLED for v in codes.values())
         t = sum(v in TIMEOUT for v in codes.values())
