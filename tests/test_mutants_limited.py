@@ -78,9 +78,9 @@ def test_a_fallback_step_keeps_its_states_consistent():
     assert not verify(plan, tiny).check("pitch.consistency").violated
 
 
-@pytest.mark.xfail(strict=False, reason="limited planner (planners/limited.py), issue 14: on a 17 g demand the arm "
-                   "reaches 4.468 rad/s at 2.96 s, past the 4.42 rad/s top speed its docstring says holds")
 def test_arm_speed_holds_on_a_demand_beyond_the_ceiling():
+    """A 17 g demand asks for 4.56 rad/s: the arm stops at HTC-07's 4.42 rad/s (once it reached
+    4.468 rad/s there)."""
     m = default_machine()
     t = np.array([0.0, 1.0, 3.0, 6.0])
     plan = plan_limited(Problem("17g", m, Demand(t, np.array([[0, 0, 1.4], [0, 0, 1.4], [0, 0, 17.0], [0, 0, 17.0]]))))
