@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from htc_plan.checks.verify import verify
@@ -35,6 +36,21 @@ def test_figures_are_figures(verification_problem):
     # the analytic plan breaks the pitch acceleration limit: shaded and named in the legend
     assert any(t.startswith("violated: pitch.acceleration") for t in _legend(figs["gimbal"]))
     assert isinstance(compare_figure({"a": plan, "b": plan}, machine), Figure)
+
+
+def test_legends_cover_no_data(verification_problem):
+    """Every legend lies beside its panel (or below the figure's), never over a plot."""
+    machine = verification_problem.machine
+    plan = plan_analytic(verification_problem)
+    figs = {**plan_figures(plan, verify(plan, machine), machine), "compare": compare_figure({"a": plan}, machine)}
+    for name, fig in figs.items():
+        FigureCanvasAgg(fig).draw()  # lays the figure out as savefig does
+        boxes = [ax.get_window_extent() for ax in fig.axes]
+        legends = [ax.get_legend() for ax in fig.axes if ax.get_legend()] + fig.legends
+        assert legends, name
+        for legend in legends:
+            lb = legend.get_window_extent()
+            assert not any(lb.overlaps(b) for b in boxes), name
 
 
 def _legend(fig: Figure) -> list[str]:
