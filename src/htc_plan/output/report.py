@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import textwrap
 
 import htc_plan
@@ -44,8 +45,10 @@ def limit_table(v: Verification) -> str:
 
 
 def wrapped(text: str) -> str:
-    """A long line (a verdict) wrapped to WIDTH columns, continued with an indent."""
-    return textwrap.fill(text, WIDTH, subsequent_indent="  ", break_on_hyphens=False)
+    """A long line (a verdict) wrapped to WIDTH columns, continued with an indent; a number stays
+    on the line of its unit ("2.40 s", "±10 g")."""
+    kept = re.sub(r"(\d) (?=(s|g|g/s|rad/s²|rad/s³|rad/s|rad)\b)", "\\1\u00a0", text)
+    return textwrap.fill(kept, WIDTH, subsequent_indent="  ", break_on_hyphens=False).replace("\u00a0", " ")
 
 
 def departures_text(deps: tuple[Departure, ...], most: int = 8) -> str:
