@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,10 +39,15 @@ def commands(out: str) -> list[tuple[str, list[str]]]:
     ]
 
 
-def wall(cmd: list[str], env: dict[str, str]) -> float:
+def wall(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall seconds and CPU seconds (user + system) of one run of cmd. On a loaded machine the
+    CPU time is the steadier estimate of what the command costs."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return seconds, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def import_time_ms(env: dict[str, str]) -> float:
@@ -62,28 +68,34 @@ def main() -> None:
     names = [f"tree {i + 1}" for i in range(len(trees))]
     for name, tree in zip(names, trees, strict=True):
         print(f"{name}: {tree}")
-    print("\n| command | tree | median s | min s | runs | median / tree 1 |\n| --- | --- | --- | --- | --- | --- |")
+    print("\n| command | tree | median wall s | min wall s | median CPU s | runs | median wall / tree 1 |"
+          "\n| --- | --- | --- | --- | --- | --- | --- |")
     with tempfile.TemporaryDirectory() as out:
         for label, cmd in commands(out):
             for env in envs:
                 wall(cmd, env)  # once to warm the file cache (and the optimal planner's compiled functions)
             times: list[list[float]] = [[] for _ in envs]
+            cpu: list[list[float]] = [[] for _ in envs]
             for _ in range(args.runs):
                 for k, env in enumerate(envs):
-                    times[k].append(wall(cmd, env))
-            _rows(label, names, times, "{:.3f}")
+                    w, c = wall(cmd, env)
+                    times[k].append(w)
+                    cpu[k].append(c)
+            _rows(label, names, times, cpu, "{:.3f}")
     ms: list[list[float]] = [[] for _ in envs]
     for _ in range(args.runs):
         for k, env in enumerate(envs):
             ms[k].append(import_time_ms(env))
-    _rows("import htc_plan.cli (-X importtime, ms)", names, ms, "{:.0f}")
+    _rows("import htc_plan.cli (-X importtime, ms)", names, ms, None, "{:.0f}")
 
 
-def _rows(label: str, names: list[str], times: list[list[float]], fmt: str) -> None:
+def _rows(label: str, names: list[str], times: list[list[float]], cpu: list[list[float]] | None,
+          fmt: str) -> None:
     first = statistics.median(times[0])
-    for name, ts in zip(names, times, strict=True):
+    for k, (name, ts) in enumerate(zip(names, times, strict=True)):
         med = statistics.median(ts)
-        print(f"| {label} | {name} | {fmt.format(med)} | {fmt.format(min(ts))} | {len(ts)} | "
+        c = f"{statistics.median(cpu[k]):.3f}" if cpu else ""
+        print(f"| {label} | {name} | {fmt.format(med)} | {fmt.format(min(ts))} | {c} | {len(ts)} | "
               f"{med / first:.2f} |", flush=True)
 
 
