@@ -166,6 +166,20 @@ def test_no_chatter_between_the_acceleration_limits(path):
         assert np.abs(felt).max() <= getattr(p.machine, joint).max_acceleration * (1 + 1e-6)
 
 
+NO_JERK = replace(M, roll=replace(M.roll, max_jerk=None), pitch=replace(M.pitch, max_jerk=None))
+
+
+@pytest.mark.parametrize("path", PROBLEMS[:6], ids=[p.stem for p in PROBLEMS[:6]])
+def test_gimbals_without_jerk_limits_still_move_smoothly_and_consistently(path):
+    """A machine file without roll and pitch jerk limits: the planner keeps a jerk limit of its
+    own, so its columns agree (no roll/pitch.consistency failure, which every such plan had when
+    ruckig ran second order) and the accelerations do not flip between their limits."""
+    p = replace(load_problem(path), machine=NO_JERK)
+    plan = plan_limited(p)
+    assert keeps_joint_limits(plan, NO_JERK) == []
+    assert limit_flips(plan, NO_JERK) == {"arm": 0, "roll": 0, "pitch": 0}
+
+
 def test_stop_matches_ruckig_velocity_interface():
     """The braking profile against ruckig's own time-optimal stop (velocity interface, target
     rate and acceleration 0): same duration and states along it; its extent against sampling."""

@@ -18,8 +18,9 @@ between the analytic passes) with a minimum duration of one step, so that it lan
 target's state at a sample, never in between, and the joint is back on the target.
 
 Limits handed to ruckig, per output step:
-- roll and pitch: their angular-acceleration and jerk limits (no rate limit; an unlimited jerk
-  makes the motion acceleration-limited, second order). Angle ranges by braking: every state is
+- roll and pitch: their angular-acceleration and jerk limits (no rate limit; where the machine
+  sets no jerk limit, the planner's own, full acceleration in OWN_JERK_STEPS steps, one jerk a
+  step, so that the motion stays third order and its columns agree). Angle ranges by braking: every state is
   one from which the time-optimal jerk-limited stop stays in range (braking.py); a step that
   would leave none is replaced by one step of that stop (ruckig itself does not plan position
   limits).
@@ -243,6 +244,9 @@ def follow(goal: np.ndarray, easy: np.ndarray, start: State, dt: float, limits: 
     return rows, declined, braked
 
 
+OWN_JERK_STEPS = 4  # a gimbal the machine leaves jerk-unlimited reaches full acceleration in this many steps
+
+
 def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
     """The analytic targets followed under the machine's limits with ruckig."""
     start = time.perf_counter()
@@ -254,8 +258,12 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
     vel_lim = [m.arm.max_speed or math.inf, math.inf, math.inf]
     free = [j for j in range(3) if acc_lim[j] > 0]  # a joint with a zero limit is locked
     radial_c, arm_jerk = arm_limits(m, g_ref)
-    jerk_lim = [min(arm_jerk, m.arm.max_jerk or math.inf), m.roll.max_jerk or math.inf,
-                m.pitch.max_jerk or math.inf]
+    # a gimbal without a jerk limit of the machine's gets the planner's own (full acceleration in
+    # OWN_JERK_STEPS steps), stepped at one jerk a step: ruckig then stays third order and never
+    # flips between the acceleration limits from one sample to the next
+    own = [a / (OWN_JERK_STEPS * dt) for a in acc_lim]
+    jerk_lim = [min(arm_jerk, m.arm.max_jerk or math.inf), m.roll.max_jerk or own[1], m.pitch.max_jerk or own[2]]
+    one_jerk = [m.arm.max_jerk is None, m.roll.max_jerk is None, m.pitch.max_jerk is None]
     joints = np.zeros((n, 3, 3))
     declined = braked = 0
     for j in range(3):
@@ -271,7 +279,7 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
             joints[:, j] = start_state
             continue
         rows, nd, nb = follow(goal, easy, start_state, dt, (vel_lim[j], acc_lim[j], jerk_lim[j]), bounds,
-                              radial_c.tolist() if j == 0 else None, j == 0 and m.arm.max_jerk is None)
+                              radial_c.tolist() if j == 0 else None, one_jerk[j])
         joints[:, j] = rows
         declined, braked = declined + nd, braked + nb
     message = f"followed the analytic targets at {problem.rate_hz:g} Hz"
