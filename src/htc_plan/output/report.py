@@ -75,7 +75,7 @@ def solver_text(plan: Plan) -> str:
     attempts = s.extra.get("attempts") or []
     parts = []
     for a in attempts:
-        text = f"{a['attempt']} {a['iterations']}"
+        text = f"{a['attempt']}: {a['iterations']}"
         if "ipopt_iterations" in a:
             text += f" {a['solver']} + {a['ipopt_iterations']} IPOPT"
         parts.append(text)
