@@ -167,23 +167,29 @@ JOINT_ROWS = (("psi_d", "arm", "speed"), ("psi_dd", "arm", "acceleration"), ("ph
               ("phi_dd", "roll", "acceleration"), ("theta", "pitch", "angle"), ("theta_dd", "pitch", "acceleration"))
 
 
+PLAN_JOINT_ROWS = (*JOINT_ROWS[:3], ("phi_d", "roll", "rate"), *JOINT_ROWS[3:5], ("theta_d", "pitch", "rate"),
+                   JOINT_ROWS[5])  # a plan's joints figure: the gimbals' rates too (as gimbal.png)
+
+
 def _joint_limits(machine: Machine, joint: str, what: str) -> tuple[float | None, float | None, str]:
     j = getattr(machine, joint)
     if what == "speed":
         return (-j.max_speed if j.max_speed else None, j.max_speed, "rad/s")
     if what == "angle":
         return (j.min_angle, j.max_angle, "rad")
+    if what == "rate":
+        return (None, None, "rad/s")
     return (-j.max_acceleration, j.max_acceleration, "rad/s²")
 
 
 def joints_figure(plan: Plan, machine: Machine, verification: Verification | None = None) -> go.Figure:
-    """Arm speed and acceleration, roll and pitch angle and acceleration, against their limits
+    """Arm speed and acceleration, roll and pitch angle, rate and acceleration, against their limits
     (rate limits always in view, the view cut at CLIP × the limit; the hover gives the value)."""
-    f = _Figure(len(JOINT_ROWS), [LABELS[c] for c, _, _ in JOINT_ROWS], 1200)
-    for row, (col, joint, what) in enumerate(JOINT_ROWS, start=1):
+    f = _Figure(len(PLAN_JOINT_ROWS), [LABELS[c] for c, _, _ in PLAN_JOINT_ROWS], 1500)
+    for row, (col, joint, what) in enumerate(PLAN_JOINT_ROWS, start=1):
         x = plan.column(col)
         low, high, unit = _joint_limits(machine, joint, what)
-        rate = what != "angle"
+        rate = what in ("speed", "acceleration")  # a limited rate of change
         v = view(x, low, high, keep_limits=rate, clip=CLIP if rate else None)
         f.add(_line(plan.t, x, shared_samples(plan.t, [x], v), LABELS[col].rsplit(" (", 1)[0], COLORS["optimal"],
                     legend=False), row)
