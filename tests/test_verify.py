@@ -7,7 +7,7 @@ from htc_plan.checks.diagnose import diagnose
 from htc_plan.checks.verify import check_range, verify
 from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
-from htc_plan.model.plan import JOINT_COLUMNS, make_plan
+from htc_plan.model.plan import JOINT_COLUMNS, achieved_g, make_plan
 from htc_plan.model.problem import Problem
 
 
@@ -128,3 +128,27 @@ def test_arm_onset_advice_never_suggests_the_baseline_it_starts_from():
         if "baseline of at least" in f.advice:
             level = float(f.advice.split("baseline of at least ")[1].split(" g")[0])
             assert level > 1.4
+
+
+def test_an_onset_that_only_the_speed_column_shows_is_caught():
+    """The arm's acceleration column ramps at 10 rad/s³ (tangential Gx onset d·jerk/g = 8.2 g/s at
+    zero roll and pitch, under HTC-07's 10 g/s), but its speed column switches at one sample from
+    forward to backward differences, so the speed's own mean acceleration changes by two steps of
+    jerk there: what the arm does has an onset near 16 g/s. Its columns still agree within the
+    consistency tolerances; the onset check must see it (found by the independent checker of the
+    tests on the limited planner, issue 14's stress run)."""
+    machine = default_machine()
+    dt, n, k = 0.005, 100, 50  # the acceleration within ±2.5 rad/s²
+    t = dt * np.arange(n)
+    acc = 10.0 * (t - t[k])  # jerk 10 rad/s³ through zero at t[k]
+    speed = np.empty(n)
+    speed[0] = 1.35
+    for i in range(n - 1):  # forward Euler before k, backward from k on
+        speed[i + 1] = speed[i] + dt * (acc[i] if i < k else acc[i + 1])
+    psi = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt)])
+    joints = np.zeros((n, 9))
+    joints[:, 0], joints[:, 1], joints[:, 2] = psi, speed, acc
+    v = verify(make_plan(t, joints, achieved_g(joints, machine), machine, "test"), machine)
+    assert not v.check("arm.consistency").violated and not v.check("arm.acceleration").violated
+    onset = v.check("gx.onset")
+    assert onset.violated and abs(onset.peak) > 12.0 and abs(onset.peak_time_s - t[k]) < 3 * dt

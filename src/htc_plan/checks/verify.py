@@ -197,10 +197,18 @@ def verify(plan: Plan, machine: Machine) -> Verification:
         if joint.min_angle is not None and joint.max_angle is not None:
             checks.append(check_range(f"{joint.name}.angle", "rad", t, plan.column(col),
                                       joint.min_angle, joint.max_angle))
+    # G also from what the angles do: the arm's acceleration as the second difference of its angle
+    # (the tangential load), so that a speed column stepping faster than its acceleration column
+    # says cannot hide an onset; each check takes the larger of the two, sample by sample
+    moved = plan.joints.copy()
+    moved[1:-1, 2] = second_difference(t, plan.column("psi"))[1:-1]  # the ends: the column's own
+    g_angles = achieved_g(moved, machine) if len(t) > 2 else g
+    felt_g = _larger(g, g_angles)
     for i, axis in enumerate(machine.axes):
-        checks.append(check_range(f"{axis.name}.range", "g", t, g[:, i], axis.min_g, axis.max_g))
+        checks.append(check_range(f"{axis.name}.range", "g", t, felt_g[:, i], axis.min_g, axis.max_g))
     if len(t) > 1:
         tr, rates = onset_rates(t, g)
+        rates = _larger(rates, onset_rates(t, g_angles)[1])
         for i, axis in enumerate(machine.axes):
             r = axis.max_onset
             checks.append(check_range(f"{axis.name}.onset", "g/s", tr, rates[:, i], -r, r))
