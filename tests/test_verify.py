@@ -152,3 +152,17 @@ def test_an_onset_that_only_the_speed_column_shows_is_caught():
     assert not v.check("arm.consistency").violated and not v.check("arm.acceleration").violated
     onset = v.check("gx.onset")
     assert onset.violated and abs(onset.peak) > 12.0 and abs(onset.peak_time_s - t[k]) < 3 * dt
+
+
+@pytest.mark.parametrize("decimals", [6, 5])
+def test_a_plan_file_rounded_to_fewer_decimals_still_verifies(short_problem, decimals):
+    """Another program's plan file with 5 or 6 decimals: the second differences of its rounded
+    angles are noise of up to 4·q/dt² (0.4 rad/s² at q = 1e-5, dt = 5 ms), which must not be
+    taken for accelerations, onsets or disagreeing columns."""
+    from htc_plan.optimal.planner import plan_optimal
+
+    plan = plan_optimal(short_problem)
+    assert verify(plan, short_problem.machine).ok
+    rounded = make_plan(plan.t, np.round(plan.joints, decimals), plan.g_ref, short_problem.machine, "file")
+    v = verify(rounded, short_problem.machine)
+    assert v.ok, [(c.name, c.peak) for c in v.violated]

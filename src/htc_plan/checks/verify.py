@@ -151,6 +151,32 @@ def _larger(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(np.abs(b) > np.abs(a), b, a)
 
 
+def resolution(x: np.ndarray) -> float:
+    """The column's rounding step: 10^-k for the fewest decimals k (1 to 12) that every value is
+    written with (a plan file with 6 decimals: 1e-6), else its round-off (about 1e-16 of its size)."""
+    x = x[np.isfinite(x)]
+    size = float(np.abs(x).max()) if x.size else 1.0
+    if x.size < 2 or np.ptp(x) == 0.0:  # a constant column: nothing to tell its rounding by
+        return 4 * np.finfo(float).eps * max(size, 1.0)
+    for k in range(1, 13):
+        scaled = x * 10.0**k
+        if np.all(np.abs(scaled - np.round(scaled)) <= 1e-6 + 4 * np.finfo(float).eps * np.abs(scaled)):
+            return max(10.0**-k, 4 * np.finfo(float).eps * size)
+    return 4 * np.finfo(float).eps * max(size, 1.0)
+
+
+def from_angle(t: np.ndarray, angle: np.ndarray, acc: np.ndarray) -> np.ndarray:
+    """The acceleration the angle column itself shows (its second difference), less the noise its
+    value step q can make of it (4·q/dt²): the column's value where the two agree within that."""
+    dt = float(np.min(np.diff(t))) if len(t) > 1 else 1.0
+    noise = 4 * resolution(angle) / dt**2
+    seen = second_difference(t, angle)
+    beyond = np.maximum(np.abs(seen - acc) - noise, 0.0)
+    out = acc + np.sign(seen - acc) * beyond
+    out[[0, -1]] = acc[[0, -1]]  # no second difference at the ends
+    return out
+
+
 def consistency(name: str, t: np.ndarray, angle: np.ndarray, rate: np.ndarray, acc: np.ndarray,
                 max_jerk: float | None) -> LimitCheck:
     """Whether a joint's angle, rate and acceleration columns describe one motion, step by step:
@@ -158,16 +184,18 @@ def consistency(name: str, t: np.ndarray, angle: np.ndarray, rate: np.ndarray, a
     for a kink of a jerk-limited acceleration inside the step) of the mean of the two rates, and
     the rate's mean acceleration, Δrate/dt, within |Δacceleration|/2 (+ J·dt/4) of the mean of the
     two accelerations. These hold for exact integration and for Euler's backward differences
-    alike; a jump of a state that its derivative does not explain breaks them. The check's value
-    is the largest excess over those tolerances (0 where the columns agree)."""
+    alike; a jump of a state that its derivative does not explain breaks them. Each tolerance also
+    allows the columns' own value steps (a file written with fewer decimals). The check's value is
+    the largest excess over those tolerances (0 where the columns agree)."""
     dt = np.diff(t)
     jerk = max_jerk if max_jerk is not None else 0.0
     mean_rate, mean_acc = (rate[1:] + rate[:-1]) / 2, (acc[1:] + acc[:-1]) / 2
     step_rate, step_acc = np.diff(angle) / dt, np.diff(rate) / dt
     tol_rate = dt / 2 * np.maximum(np.abs(acc[1:]), np.abs(acc[:-1])) + jerk * dt**2 / 8
     tol_acc = np.abs(np.diff(acc)) / 2 + jerk * dt / 4
-    slack_rate = CONSISTENCY_RTOL * (np.abs(step_rate) + np.abs(mean_rate) + 1e-3 / dt)
-    slack_acc = CONSISTENCY_RTOL * (np.abs(step_acc) + np.abs(mean_acc) + 1e-3 / dt)
+    q_angle, q_rate, q_acc = resolution(angle), resolution(rate), resolution(acc)  # a file's rounding
+    slack_rate = CONSISTENCY_RTOL * (np.abs(step_rate) + np.abs(mean_rate) + 1e-3 / dt) + 2 * q_angle / dt + q_rate
+    slack_acc = CONSISTENCY_RTOL * (np.abs(step_acc) + np.abs(mean_acc) + 1e-3 / dt) + 2 * q_rate / dt + q_acc
     excess = np.maximum(np.abs(step_rate - mean_rate) - tol_rate - slack_rate,
                         (np.abs(step_acc - mean_acc) - tol_acc - slack_acc) * dt)  # both in rad/s
     return check_range(f"{name}.consistency", "rad/s", t[1:], np.maximum(excess, 0.0), -np.inf, 0.0,
@@ -183,7 +211,7 @@ def verify(plan: Plan, machine: Machine) -> Verification:
     for joint in machine.joints:
         angle, rate, acc = (plan.column(c) for c in CHAINS[joint.name])
         a = joint.max_acceleration
-        felt = _larger(acc, second_difference(t, angle))  # what the angles do, not only what the column says
+        felt = _larger(acc, from_angle(t, angle, acc))  # what the angles do, not only what the column says
         checks.append(check_range(f"{joint.name}.acceleration", "rad/s²", t, felt, -a, a))
         if len(t) > 1:
             checks.append(consistency(joint.name, t, angle, rate, acc, joint.max_jerk))
@@ -201,7 +229,7 @@ def verify(plan: Plan, machine: Machine) -> Verification:
     # (the tangential load), so that a speed column stepping faster than its acceleration column
     # says cannot hide an onset; each check takes the larger of the two, sample by sample
     moved = plan.joints.copy()
-    moved[1:-1, 2] = second_difference(t, plan.column("psi"))[1:-1]  # the ends: the column's own
+    moved[:, 2] = from_angle(t, plan.column("psi"), plan.column("psi_dd"))
     g_angles = achieved_g(moved, machine) if len(t) > 2 else g
     felt_g = _larger(g, g_angles)
     for i, axis in enumerate(machine.axes):
