@@ -82,6 +82,10 @@ def test_batch_plans_every_good_file_names_every_bad_one_and_resumes(tmp_path):
     again = batch([folder / "low.toml", folder / "high.toml"], out, "optimal", workers=0)[0]
     assert all(r["resumed"] for r in again)
     assert (out / "low" / "plan.csv").stat().st_mtime_ns == stamp
+    (folder / "high.toml").write_text(SHORT.format(name="high", level=4.5))  # an edited problem: planned again
+    edited = {r["name"]: r for r in batch([folder / "low.toml", folder / "high.toml"], out, "optimal", workers=0)[0]}
+    assert edited["low"]["resumed"] and not edited["high"]["resumed"]
+    assert json.loads((out / "batch.json").read_text())["study"]["bad_inputs"] == []
 
 
 def test_a_failing_task_is_a_row_not_the_end_of_the_study(tmp_path, monkeypatch):
@@ -132,9 +136,13 @@ def test_envelope_marks_what_stops_each_cell(tmp_path):
 
 
 def test_bad_study_options_are_one_line_and_exit_2(tmp_path):
-    for args in (["--vary", "pitch.accel=3"], ["--levels", "5:2:1"], ["--axis", "gw"], ["--onsets", "0,1"]):
+    (tmp_path / "file").write_text("")
+    for args in (["--vary", "pitch.accel=3"], ["--levels", "5:2:1"], ["--axis", "gw"], ["--onsets", "0,1"],
+                 ["--scheduler", "notanaddress", "--levels", "3", "--onsets", "1"]):
         res = cli("envelope", "--out", str(tmp_path / "o"), *args)
         assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, args
+    res = cli("envelope", "--out", str(tmp_path / "file"), "--levels", "3", "--onsets", "1")
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "--out" in res.stderr
 
 
 def test_the_compiled_cache_survives_two_processes_building_it_at_once(tmp_path):
@@ -198,10 +206,21 @@ def test_the_python_api_returns_rows(tmp_path):
     assert cells[0]["axis"] == "gz" and cells[0]["level_g"] == 3.0
 
 
-def test_a_plan_out_of_time_is_a_timed_out_row(tmp_path):
+def test_a_plan_out_of_time_is_a_timed_out_row_planned_again_on_a_re_run(tmp_path):
     folder = _files(tmp_path / "in", {"slow": 3.0})
     rows, _ = batch([folder], tmp_path / "out", "optimal", time_limit_s=1e-3, workers=0)
     assert rows[0]["verdict"] == "timed out" and rows[0]["exit_code"] == 1 and "WallTime" in rows[0]["reason"]
+    again, _ = batch([folder], tmp_path / "out", "optimal", workers=0)
+    assert again[0]["verdict"] == "ok" and not again[0]["resumed"]
+
+
+def test_envelope_exit_codes(tmp_path):
+    """0 when every cell was planned and kept the machine's limits, even where the demand is beyond
+    them; 1 when a cell timed out."""
+    common = ["envelope", "--levels", "3,17", "--onsets", "2", "--hold", "0.5", "--workers", "0"]
+    assert cli(*common, "--out", str(tmp_path / "a")).returncode == 0
+    slow = cli(*common, "--out", str(tmp_path / "b"), "--time-limit", "0.001")
+    assert slow.returncode == 1 and "timed out" in slow.stdout
 
 
 def test_a_study_file_gives_the_grid_and_the_what_ifs(tmp_path):

@@ -3,8 +3,8 @@
 Exit codes. batch: 0 every plan keeps every limit (and its demand is feasible), 1 any does not,
 2 any input is bad (each named on its own line; the others are still planned). envelope: 0 every
 cell was planned and every plan keeps the machine's limits (cells whose demand the machine
-cannot fly are the envelope's answer, not a failure), 1 a cell's task failed or its plan breaks
-a limit, 2 bad input.
+cannot fly are the envelope's answer, not a failure), 1 a cell's task failed (error, timed out,
+solver failed) or its plan breaks a limit, 2 bad input.
 """
 
 from __future__ import annotations
@@ -109,6 +109,9 @@ def cmd_batch(args: argparse.Namespace, printer) -> int:  # noqa: ANN001
     for line in bad:
         print(f"htc-plan: {line}", file=sys.stderr)
     _close(rows, args.out, args.quiet, printer)
+    if bad and not args.quiet:
+        printer(f"{len(bad)} input{'s' if len(bad) > 1 else ''} not planned: bad input (named above; "
+                "also in batch.json and report.html)")
     if bad:
         return EXIT_INPUT
     return EXIT_OK if rows and all(r.get("exit_code") == 0 for r in rows) else EXIT_LIMIT
@@ -158,5 +161,5 @@ def cmd_envelope(args: argparse.Namespace, printer) -> int:  # noqa: ANN001
     with _interruptible(args.out):
         rows = envelope(spec, args.out, machine, args.method, vary, **engine)
     _close(rows, args.out, args.quiet, printer)
-    failed = [r for r in rows if r.get("verdict") in ("error", "violated")]
+    failed = [r for r in rows if r.get("violated") or r.get("verdict") in ("error", "timed out", "solver failed")]
     return EXIT_LIMIT if failed else EXIT_OK

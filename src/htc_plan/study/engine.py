@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from contextlib import nullcontext
 from pathlib import Path
 
+from ..model.errors import ProblemError
 from .tasks import Task, finished_row, run_task
 
 Row = dict[str, object]
@@ -59,10 +60,14 @@ def _on_dask(tasks: Sequence[Task], todo: list[int], out: Path, workers: int | N
     from distributed import Client, LocalCluster, as_completed
 
     if scheduler is not None:
-        client = Client(scheduler, timeout="20s")
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, ValueError, TypeError) as exc:  # no scheduler there, or not an address
+            raise ProblemError("command line", "--scheduler", scheduler,
+                               f"no dask scheduler could be reached there ({type(exc).__name__}: {exc})") from None
     else:
         cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)  # any free port: no clash
         client = Client(cluster)
     try:
         futures = [client.submit(run_task, tasks[i], str((out / tasks[i].name).resolve()), pure=False,

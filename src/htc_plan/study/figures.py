@@ -14,8 +14,12 @@ Row = dict[str, object]
 ERROR = "max_error_g_magnitude_g"
 VERDICT_COLOURS = {"ok": "#2a9d4b", "infeasible": "#e9a23b", "violated": "#d62728", "solver failed": "#9467bd",
                    "timed out": "#8c564b", "error": "#444444"}
-CAUSE_COLOURS = ["#e9a23b", "#d62728", "#1f77b4", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
-                 "#17becf", "#ff9896"]  # no green: green is "flies"
+# one colour per cause in every figure (no green: green is "flies"); task failures grey
+CAUSES = {"gx.onset": "#e9a23b", "gy.onset": "#f4c27a", "gz.onset": "#b8641d", "gx.range": "#1f77b4",
+          "gy.range": "#6fa8dc", "gz.range": "#0b3d6b", "|g|.arm-onset": "#d62728", "|g|.magnitude": "#9467bd",
+          "|g|.hypogravity": "#e377c2", "gz.gz-reversal": "#8c564b"}
+SPARE = ["#17becf", "#bcbd22", "#ff9896", "#c5b0d5", "#c49c94", "#9edae5"]
+FAILED = {"error": "#555555", "timed out": "#999999", "solver failed": "#bbbbbb"}
 
 
 def _worst(row: Row) -> float:
@@ -85,21 +89,26 @@ def envelope_figure(rows: Sequence[Row], axis: str) -> bytes:
     names: list[str] = []
     for r in cells:
         i, j = levels.index(float(r["level_g"])), onsets.index(float(r["onset_g_per_s"]))
-        err[i, j] = _worst(r)
-        label = "tracked" if r.get("verdict") == "ok" else str(r.get("stopped_by") or r.get("verdict"))
+        verdict = str(r.get("verdict"))
+        label = "tracked" if verdict == "ok" else verdict if verdict in FAILED else \
+            str(r.get("stopped_by") or verdict)
+        if verdict not in FAILED:  # a task that failed has no error to show
+            err[i, j] = _worst(r)
         if label not in names:
             names.append(label)
         cause[i, j] = names.index(label)
     fig, (left, right) = plt.subplots(1, 2, figsize=(13, 0.32 * len(levels) + 2.5))
-    others = iter(CAUSE_COLOURS * (1 + len(names) // len(CAUSE_COLOURS)))
-    colours = [VERDICT_COLOURS["ok"] if n == "tracked" else next(others) for n in names]
+    spare = iter(SPARE * (1 + len(names)))
+    colours = [VERDICT_COLOURS["ok"] if n == "tracked" else CAUSES.get(n) or FAILED.get(n) or next(spare)
+               for n in names]
     from matplotlib.colors import ListedColormap, LogNorm
 
     shown = np.ma.masked_less(cause, 0)
     left.imshow(shown, cmap=ListedColormap(colours), vmin=-0.5, vmax=len(names) - 0.5, origin="lower",
                 aspect="auto")
     for k, n in enumerate(names):
-        left.plot([], [], "s", color=colours[k], label="flies (every limit kept)" if n == "tracked" else n)
+        text = "flies (every limit kept)" if n == "tracked" else f"task {n} (no result)" if n in FAILED else n
+        left.plot([], [], "s", color=colours[k], label=text)
     left.set_title(f"{axis}: does the machine fly it, or what stops it")
     positive = err[np.isfinite(err) & (err > 0)]
     norm = LogNorm(vmin=max(positive.min(), 1e-4), vmax=max(positive.max(), 1e-3)) if positive.size else None
@@ -117,8 +126,9 @@ def envelope_figure(rows: Sequence[Row], axis: str) -> bytes:
         ax.set_xlabel("onset rate (g/s)")
         ax.set_ylabel(f"{'|G|' if axis == 'g' else axis.capitalize()} level (g)")
         if axis in ("gz", "g") and NATO_LEVEL_G in levels and NATO_ONSET_G_PER_S in onsets:
-            ax.plot(onsets.index(NATO_ONSET_G_PER_S), levels.index(NATO_LEVEL_G), marker="*", color="white",
-                    markeredgecolor="black", markersize=16, linestyle="none", label="NATO: 9 g at 3 g/s")
+            ax.plot(onsets.index(NATO_ONSET_G_PER_S), levels.index(NATO_LEVEL_G), marker="o", markerfacecolor="none",
+                    markeredgecolor="white", markeredgewidth=2, markersize=22, linestyle="none",
+                    label="NATO: 9 g at 3 g/s")  # a ring: the cell's number stays readable
     left.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, title="what stops it")
     fig.tight_layout()
     return _png(fig)

@@ -34,7 +34,12 @@ def study_page(title: str, meta: dict[str, object], rows: Sequence[Row], figures
     images = "".join(
         f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
         f"<figcaption>{html.escape(alt)}</figcaption></figure>" for alt, png in figures.items())
-    facts = "".join(f"<li><b>{html.escape(str(k))}</b>: {_cell(v)}</li>" for k, v in meta.items())
+    facts = "".join(f"<li><b>{html.escape(str(k))}</b>: {_cell(v)}</li>" for k, v in meta.items()
+                    if k != "bad_inputs")
+    bad = meta.get("bad_inputs") or []
+    if bad:
+        facts += (f"<li><b>not planned, bad input ({len(bad)})</b>:<ul>"
+                  + "".join(f"<li>{html.escape(str(b))}</li>" for b in bad) + "</ul></li>")
     summary = ", ".join(f"{n} {html.escape(v)}" for v, n in sorted(counts.items()))
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>

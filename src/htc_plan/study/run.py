@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ..model.errors import ProblemError
 from ..model.machine import Machine, default_machine
 from ..model.problem import Problem
 from ..model.variants import value_of
@@ -43,7 +44,10 @@ def run_study(tasks: Sequence[Task], out: str | Path, meta: dict[str, object], v
     from .table import write_table
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ProblemError(str(out), "--out", str(out), f"the output folder cannot be made ({exc.strerror})") from None
     engine = "serial (no dask)" if workers == 0 and scheduler is None else \
         f"dask scheduler {scheduler}" if scheduler else f"dask local cluster, {workers or default_workers()} workers"
     meta = {**meta, "plans": len(tasks), "engine": engine}
@@ -71,7 +75,8 @@ def batch(items: Sequence[str | Path], out: str | Path, method: str | None = Non
     named = [(n, with_time_limit(p, time_limit_s)) for n, p in named]
     tasks = tasks_for(named, tuple(vary), method)
     meta = {"study": "batch", "inputs": [str(i) for i in items], "method": method or "each problem's own",
-            "vary": {k: list(v) for k, v in vary}, "time_limit_s": time_limit_s}
+            "vary": {k: list(v) for k, v in vary}, "time_limit_s": time_limit_s,
+            "bad_inputs": [*missing, *bad]}  # not planned: each with its reason
     machines = {p.machine.name: p.machine for _, p in named}
     base = _base(next(iter(machines.values())), vary) if len(machines) == 1 else None
     rows = run_study(tasks, out, meta, [k for k, _ in vary], workers, scheduler, show_progress, on_row, base) \

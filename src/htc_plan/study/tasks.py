@@ -15,6 +15,8 @@ from pathlib import Path
 
 from ..model.problem import Problem
 
+TRACKED_G = 0.05  # g: a plan within this of its demand is not "stopped" by a binding limit (the reports' threshold)
+RETRIED = ("error", "timed out")  # a re-run plans these again: the machine may have been busy or broken
 ROW_FILE = "row.json"  # written last, atomically: a folder with it is a finished task (resumable studies)
 ERROR_COLUMNS = {"gx": "max_error_gx_g", "gy": "max_error_gy_g", "gz": "max_error_gz_g",
                  "|g|": "max_error_g_magnitude_g"}
@@ -33,7 +35,10 @@ class Task:
     @property
     def key(self) -> str:
         """A hash of everything the plan depends on: a finished task with the same key is reused."""
-        blob = json.dumps([asdict(self.problem), self.method, list(self.labels)], sort_keys=True, default=_plain)
+        from .. import __version__  # a new release plans again
+
+        blob = json.dumps([asdict(self.problem), self.method, list(self.labels), __version__], sort_keys=True,
+                          default=_plain)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -48,7 +53,9 @@ def finished_row(task: Task, folder: Path) -> dict[str, object] | None:
         row = json.loads((folder / ROW_FILE).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return row if row.get("key") == task.key else None
+    if row.get("key") != task.key or row.get("verdict") in RETRIED:
+        return None
+    return row
 
 
 def _worker() -> str:
@@ -92,12 +99,17 @@ def _outcome_columns(result) -> dict[str, object]:  # noqa: ANN001
     v = result.verification
     if result.success:
         verdict, reason = "ok", "every limit kept"
+    elif v.violated:  # the plan itself breaks a limit: worse than a demand it cannot follow
+        verdict, reason = "violated", "breaks " + ", ".join(c.name for c in v.violated)
     elif result.findings:
         verdict = "infeasible"
-        reason = "; ".join(dict.fromkeys(f"{f.axis} {f.kind}: {f.worst:.3g} {f.unit} (limit {f.limit:.3g} {f.unit})"
-                                         for f in result.findings))
-    elif v.violated:
-        verdict, reason = "violated", "breaks " + ", ".join(c.name for c in v.violated)
+        worst: dict[tuple[str, str], object] = {}
+        for f in result.findings:  # the worst of each kind on each axis
+            key = (f.axis, f.kind)
+            if key not in worst or abs(f.worst) > abs(worst[key].worst):
+                worst[key] = f
+        reason = "; ".join(f"{f.axis} {f.kind}: {f.worst:.3g} {f.unit} (limit {f.limit:.3g} {f.unit})"
+                           for f in worst.values())
     else:
         status = str(result.plan.solver.status)
         verdict = "timed out" if "WallTime" in status or "time" in status.lower() else "solver failed"
@@ -119,7 +131,7 @@ def _outcome_columns(result) -> dict[str, object]:  # noqa: ANN001
 def stopped_by(result) -> str:  # noqa: ANN001
     """What keeps the plan from the demand: the first finding of the demand check (an infeasible
     demand), else the first violated limit, else the binding limit nearest the largest G error,
-    else "" (the plan tracks within its limits)."""
+    else "" (the plan tracks within its limits, or its largest error is under TRACKED_G)."""
     if result.findings:
         f = result.findings[0]
         return f"{f.axis}.{f.kind}"
@@ -127,6 +139,8 @@ def stopped_by(result) -> str:  # noqa: ANN001
     if v.violated:
         return v.violated[0].name
     worst = max(v.tracking, key=lambda e: e.max)
+    if worst.max < TRACKED_G:
+        return ""
     near = [c for c in v.binding if c.binding_windows]
     if not near:
         return ""
