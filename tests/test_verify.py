@@ -155,14 +155,21 @@ def test_an_onset_that_only_the_speed_column_shows_is_caught():
 
 
 @pytest.mark.parametrize("decimals", [6, 5])
-def test_a_plan_file_rounded_to_fewer_decimals_still_verifies(short_problem, decimals):
+def test_a_plan_file_rounded_to_fewer_decimals_still_verifies(short_problem, decimals, tmp_path):
     """Another program's plan file with 5 or 6 decimals: the second differences of its rounded
     angles are noise of up to 4·q/dt² (0.4 rad/s² at q = 1e-5, dt = 5 ms), which must not be
-    taken for accelerations, onsets or disagreeing columns."""
+    taken for accelerations, onsets or disagreeing columns; the same motion at full precision
+    keeps the strict check (no allowance for a plan computed here)."""
+    from htc_plan.model.plan import read_plan_csv
     from htc_plan.optimal.planner import plan_optimal
 
     plan = plan_optimal(short_problem)
-    assert verify(plan, short_problem.machine).ok
-    rounded = make_plan(plan.t, np.round(plan.joints, decimals), plan.g_ref, short_problem.machine, "file")
-    v = verify(rounded, short_problem.machine)
+    assert verify(plan, short_problem.machine).ok and plan.rounding == (0.0,) * 9
+    table = np.column_stack([plan.t, np.round(plan.joints, decimals), plan.g, plan.g_ref])
+    path = tmp_path / "plan.csv"
+    path.write_text(plan.to_csv_text().splitlines()[0] + "\n"
+                    + "\n".join(",".join(f"{x:.{decimals}f}" for x in row) for row in table) + "\n")
+    read = read_plan_csv(path)
+    assert read.rounding == (10.0 ** -decimals,) * 9
+    v = verify(read, short_problem.machine)
     assert v.ok, [(c.name, c.peak) for c in v.violated]

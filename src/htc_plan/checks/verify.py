@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.machine import AXES, Machine
-from ..model.plan import Plan, achieved_g, cabin_motion
+from ..model.plan import JOINT_COLUMNS, Plan, achieved_g, cabin_motion
 
 # A limit binds where the plan comes within 1 % of its bound (at least 0.01 of the limit's unit):
 # one rule for every limit. Not tighter: where the optimal planner re-solves with a limit
@@ -151,25 +151,12 @@ def _larger(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(np.abs(b) > np.abs(a), b, a)
 
 
-def resolution(x: np.ndarray) -> float:
-    """The column's rounding step: 10^-k for the fewest decimals k (1 to 12) that every value is
-    written with (a plan file with 6 decimals: 1e-6), else its round-off (about 1e-16 of its size)."""
-    x = x[np.isfinite(x)]
-    size = float(np.abs(x).max()) if x.size else 1.0
-    if x.size < 2 or np.ptp(x) == 0.0:  # a constant column: nothing to tell its rounding by
-        return 4 * np.finfo(float).eps * max(size, 1.0)
-    for k in range(1, 13):
-        scaled = x * 10.0**k
-        if np.all(np.abs(scaled - np.round(scaled)) <= 1e-6 + 4 * np.finfo(float).eps * np.abs(scaled)):
-            return max(10.0**-k, 4 * np.finfo(float).eps * size)
-    return 4 * np.finfo(float).eps * max(size, 1.0)
-
-
-def from_angle(t: np.ndarray, angle: np.ndarray, acc: np.ndarray) -> np.ndarray:
-    """The acceleration the angle column itself shows (its second difference), less the noise its
-    value step q can make of it (4·q/dt²): the column's value where the two agree within that."""
+def from_angle(t: np.ndarray, angle: np.ndarray, acc: np.ndarray, q: float) -> np.ndarray:
+    """The acceleration the angle column itself shows (its second difference), less the noise the
+    file's rounding q of the angle can make of it (4·q/dt²): the column's value where the two agree
+    within that."""
     dt = float(np.min(np.diff(t))) if len(t) > 1 else 1.0
-    noise = 4 * resolution(angle) / dt**2
+    noise = 4 * q / dt**2
     seen = second_difference(t, angle)
     beyond = np.maximum(np.abs(seen - acc) - noise, 0.0)
     out = acc + np.sign(seen - acc) * beyond
@@ -178,14 +165,14 @@ def from_angle(t: np.ndarray, angle: np.ndarray, acc: np.ndarray) -> np.ndarray:
 
 
 def consistency(name: str, t: np.ndarray, angle: np.ndarray, rate: np.ndarray, acc: np.ndarray,
-                max_jerk: float | None) -> LimitCheck:
+                max_jerk: float | None, rounding: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> LimitCheck:
     """Whether a joint's angle, rate and acceleration columns describe one motion, step by step:
     the angle's mean rate over a step, Δangle/dt, lies within dt/2·max|acceleration| (+ J·dt²/8
     for a kink of a jerk-limited acceleration inside the step) of the mean of the two rates, and
     the rate's mean acceleration, Δrate/dt, within |Δacceleration|/2 (+ J·dt/4) of the mean of the
     two accelerations. These hold for exact integration and for Euler's backward differences
     alike; a jump of a state that its derivative does not explain breaks them. Each tolerance also
-    allows the columns' own value steps (a file written with fewer decimals). The check's value is
+    allows the columns' value steps as a plan file wrote them (rounding). The check's value is
     the largest excess over those tolerances (0 where the columns agree)."""
     dt = np.diff(t)
     jerk = max_jerk if max_jerk is not None else 0.0
@@ -193,7 +180,7 @@ def consistency(name: str, t: np.ndarray, angle: np.ndarray, rate: np.ndarray, a
     step_rate, step_acc = np.diff(angle) / dt, np.diff(rate) / dt
     tol_rate = dt / 2 * np.maximum(np.abs(acc[1:]), np.abs(acc[:-1])) + jerk * dt**2 / 8
     tol_acc = np.abs(np.diff(acc)) / 2 + jerk * dt / 4
-    q_angle, q_rate, q_acc = resolution(angle), resolution(rate), resolution(acc)  # a file's rounding
+    q_angle, q_rate, q_acc = rounding  # the columns' steps as written in a plan file
     slack_rate = CONSISTENCY_RTOL * (np.abs(step_rate) + np.abs(mean_rate) + 1e-3 / dt) + 2 * q_angle / dt + q_rate
     slack_acc = CONSISTENCY_RTOL * (np.abs(step_acc) + np.abs(mean_acc) + 1e-3 / dt) + 2 * q_rate / dt + q_acc
     excess = np.maximum(np.abs(step_rate - mean_rate) - tol_rate - slack_rate,
@@ -210,11 +197,12 @@ def verify(plan: Plan, machine: Machine) -> Verification:
     checks = []
     for joint in machine.joints:
         angle, rate, acc = (plan.column(c) for c in CHAINS[joint.name])
+        steps = tuple(plan.rounding[JOINT_COLUMNS.index(c)] for c in CHAINS[joint.name])
         a = joint.max_acceleration
-        felt = _larger(acc, from_angle(t, angle, acc))  # what the angles do, not only what the column says
+        felt = _larger(acc, from_angle(t, angle, acc, steps[0]))  # what the angles do, not only the column
         checks.append(check_range(f"{joint.name}.acceleration", "rad/s²", t, felt, -a, a))
         if len(t) > 1:
-            checks.append(consistency(joint.name, t, angle, rate, acc, joint.max_jerk))
+            checks.append(consistency(joint.name, t, angle, rate, acc, joint.max_jerk, steps))
         if joint.max_jerk is not None and len(t) > 1:  # from the acceleration column, between samples
             tj, jerk = onset_rates(t, acc[:, None])
             checks.append(check_range(f"{joint.name}.jerk", "rad/s³", tj, jerk[:, 0], -joint.max_jerk,
@@ -229,7 +217,7 @@ def verify(plan: Plan, machine: Machine) -> Verification:
     # (the tangential load), so that a speed column stepping faster than its acceleration column
     # says cannot hide an onset; each check takes the larger of the two, sample by sample
     moved = plan.joints.copy()
-    moved[:, 2] = from_angle(t, plan.column("psi"), plan.column("psi_dd"))
+    moved[:, 2] = from_angle(t, plan.column("psi"), plan.column("psi_dd"), plan.rounding[0])
     g_angles = achieved_g(moved, machine) if len(t) > 2 else g
     felt_g = _larger(g, g_angles)
     for i, axis in enumerate(machine.axes):

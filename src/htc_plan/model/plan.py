@@ -53,6 +53,9 @@ class Plan:
     solver: SolverReport | None = None
     settings: dict[str, object] = field(default_factory=dict)
     point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # per joint column, the step of its values as written in the file it was read from (10^-d for
+    # d decimals); 0 for a plan computed here, at full precision
+    rounding: tuple[float, ...] = (0.0,) * 9
 
     def column(self, name: str) -> np.ndarray:
         return self.joints[:, JOINT_COLUMNS.index(name)]
@@ -177,4 +180,20 @@ def read_plan_csv(path: Path, method: str = "file") -> Plan:
     if bad.size:
         raise ProblemError(file, f"line {bad[0] + 3}", float(data[bad[0] + 1, 0]), "times must increase")
     n = len(JOINT_COLUMNS)
-    return Plan(data[:, 0], data[:, 1 : 1 + n], data[:, 1 + n : 4 + n], data[:, 4 + n : 7 + n], method)
+    return Plan(data[:, 0], data[:, 1 : 1 + n], data[:, 1 + n : 4 + n], data[:, 4 + n : 7 + n], method,
+                rounding=_rounding(lines[1:], n))
+
+
+def _rounding(lines: list[str], n: int) -> tuple[float, ...]:
+    """Each joint column's value step as written: 10^-d for its most decimals d (0 for a column
+    written in exponent form or with 15 or more decimals: full precision)."""
+    most = [0] * n
+    exponent = [False] * n
+    for line in lines:
+        for j, cell in enumerate(line.split(",")[1 : 1 + n]):
+            cell = cell.strip()
+            if "e" in cell or "E" in cell:
+                exponent[j] = True
+            elif "." in cell:
+                most[j] = max(most[j], len(cell) - cell.index(".") - 1)
+    return tuple(0.0 if exponent[j] or most[j] >= 15 else 10.0 ** -most[j] for j in range(n))
