@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -145,22 +146,28 @@ def test_bad_study_options_are_one_line_and_exit_2(tmp_path):
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "--out" in res.stderr
 
 
-def test_the_compiled_cache_survives_two_processes_building_it_at_once(tmp_path):
-    """Two processes compile the same stage function into an empty cache at the same time: both
-    load a working library and agree (no corrupted or half-written file)."""
-    script = ("import casadi as ca, sys\n"
+def test_the_compiled_cache_survives_processes_building_it_at_once(tmp_path):
+    """Four processes, released together by a start file, compile the same stage function into
+    an empty cache: all load a working library and agree (no corrupted or half-written file)."""
+    go = tmp_path / "go"
+    script = ("import casadi as ca, pathlib, sys, time\n"
               "from htc_plan.optimal.compiled import compiled\n"
               "x = ca.SX.sym('x', 3)\n"
-              "f = compiled(ca.Function('race', [x], [ca.sin(x) * ca.exp(x[0]) + ca.sumsqr(x)]))\n"
-              "print(float(f([0.1, 0.2, 0.3])[1]), type(f).__name__)\n")
+              "fn = ca.Function('race', [x], [ca.sin(x) * ca.exp(x[0]) + ca.sumsqr(x)])\n"
+              f"while not pathlib.Path({str(go)!r}).exists(): time.sleep(0.005)\n"
+              "f = compiled(fn)\n"
+              "print(float(f([0.1, 0.2, 0.3])[1]), f.is_a('External'))\n")
     env = {**os.environ, "HTC_PLAN_CACHE": str(tmp_path / "cache")}
     procs = [subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE, text=True)
-             for _ in range(2)]
+             for _ in range(4)]
+    time.sleep(2.0)  # all imported and waiting
+    go.write_text("")
     outs = [p.communicate(timeout=300)[0].split() for p in procs]
     assert all(p.returncode == 0 for p in procs)
-    assert outs[0][0] == outs[1][0]
+    assert len({o[0] for o in outs}) == 1
     libs = list((tmp_path / "cache").glob("race-*.so"))
-    if libs:  # a C compiler is here: exactly one library, no temporary leftovers
+    if shutil.which("cc") or shutil.which("gcc"):  # a C compiler: every process loaded the one library
+        assert {o[1] for o in outs} == {"True"}
         assert len(libs) == 1 and not [p for p in (tmp_path / "cache").iterdir() if p.is_dir()]
 
 
