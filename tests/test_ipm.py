@@ -96,6 +96,8 @@ def test_an_evaluation_error_is_a_status():
 
     res = ipm.solve(Failing(), np.zeros((3, 1)), np.zeros(5), *bounds(3, (-1.0, 1.0)), ST)
     assert res.status is SolverStatus.INVALID_NUMBER
+    # no residual was ever computed: every one is reported infinite (not zero, not missing)
+    assert all(math.isinf(v) for v in (res.primal_infeasibility, res.dual_infeasibility, res.complementarity))
 
 
 def _pseudo_huber(n):

@@ -1,6 +1,5 @@
 """The interior-point method's exits that a mutation run found untested (benchmarks/mutation.py)."""
 
-import math
 
 import numpy as np
 from test_ipm import ST, bounds, functions
@@ -19,17 +18,3 @@ def test_a_passed_deadline_is_a_time_limit():
     assert res.iterations == 0
 
 
-def test_an_evaluation_error_reports_no_residuals():
-    """Stage functions that fail at the start point: no residual was ever computed, so every one is
-    reported infinite (not zero, not missing)."""
-
-    class Failing:
-        def full(self, z, p, y):
-            raise FloatingPointError("stage function evaluation failed")
-
-        def trial(self, z, p):
-            raise FloatingPointError("stage function evaluation failed")
-
-    res = ipm.solve(Failing(), np.zeros((3, 1)), np.zeros(5), *bounds(3, (-1.0, 1.0)), ST)
-    assert res.status is SolverStatus.INVALID_NUMBER
-    assert all(math.isinf(v) for v in (res.primal_infeasibility, res.dual_infeasibility, res.complementarity))

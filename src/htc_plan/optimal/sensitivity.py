@@ -39,7 +39,7 @@ from ..checks.verify import Verification, verify
 from ..model.machine import Machine
 from ..model.plan import Plan, make_plan
 from ..model.problem import Problem
-from ..model.variants import machine_keys, with_value
+from ..model.variants import machine_keys, value_of, with_value
 from . import spline
 from .compiled import compiled
 from .declaration import bounds, data, declared
@@ -124,18 +124,6 @@ def _largest_error(plan: Plan) -> tuple[float, str]:
     err = np.abs(plan.g - plan.g_ref).max(axis=0)
     i = int(np.argmax(err))
     return float(err[i]), AXES[i]
-
-
-def current_value(m: Machine, key: str) -> float | None:
-    """The machine's value of a variant key (None where the machine has no such limit)."""
-    part, _, item = key.partition(".")
-    if key == "arm.length_m":
-        return m.arm_length_m
-    if part == "cabin":
-        return getattr(m.cabin, {"rate": "max_rate", "coupled": "max_coupled"}[item])
-    if item in ("acceleration", "jerk", "speed"):
-        return getattr(getattr(m, part), f"max_{item}")
-    return getattr(getattr(m, part), {"onset": "max_onset"}.get(item, item))
 
 
 def changed(value: float, key: str, share: float = SHARE) -> float:
@@ -298,7 +286,7 @@ def sensitivities(solved: Solved, keys: Iterable[str] | None = None, share: floa
     units = machine_keys()
     out = []
     for key in dict.fromkeys(keys):
-        value = current_value(m, key)
+        value = value_of(m, key)
         if value is None or not math.isfinite(value):
             continue
         new_value = changed(value, key, share)
