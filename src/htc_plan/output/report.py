@@ -41,7 +41,11 @@ def limit_table(v: Verification) -> str:
     rows = [[c.name, f"{c.peak:.4g}", f"{c.peak_time_s:.3f}", f"{c.bound_text()} {c.unit}",
              f"{c.margin:.4g}", f"{c.nearest_time_s:.3f}", _status(c), fmt_windows(c.windows)] for c in v.checks]
     table = _table(["limit", "peak", "at s", "limit", "margin", "at s", "status", "violated during"], rows)
-    return table + f"\n(binding: within {BINDING_RTOL:.0%} of the bound, at least {BINDING_RTOL:g} of its unit)"
+    note = f"\n(binding: within {BINDING_RTOL:.0%} of the bound, at least {BINDING_RTOL:g} of its unit)"
+    if any(c.name.endswith(".consistency") for c in v.checks):
+        note += ("\n(*.consistency: how far a joint's angle, rate and acceleration columns disagree beyond the "
+                 "tolerance\n the grid step and its jerk limit allow, in rad/s; 0: they describe one motion)")
+    return table + note
 
 
 def wrapped(text: str) -> str:
