@@ -248,3 +248,10 @@ def test_a_study_file_gives_the_grid_and_the_what_ifs(tmp_path):
     f.write_text('[vary]\n"pitch.accel" = [1]\n')
     with pytest.raises(ProblemError, match="vary.pitch.accel.*unknown key"):
         read_study(f)
+
+
+def test_variant_folders_are_distinct_for_distinct_values():
+    from htc_plan.study.inputs import variant_label
+
+    assert variant_label((("pitch.acceleration", 8.0),)) == "pitch.acceleration=8"
+    assert variant_label((("pitch.acceleration", 8.0000001),)) != variant_label((("pitch.acceleration", 8.0000002),))

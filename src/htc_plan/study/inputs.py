@@ -66,7 +66,8 @@ def combinations(vary: Vary) -> list[tuple[tuple[str, float], ...]]:
 
 
 def variant_label(assignments: tuple[tuple[str, float], ...]) -> str:
-    return ",".join(f"{k}={v:g}" for k, v in assignments)
+    """`key=value,...`, each value as short as it reads back exactly (8, 8.5, 8.0000001)."""
+    return ",".join(f"{k}={v:g}" if float(f"{v:g}") == v else f"{k}={v!r}" for k, v in assignments)
 
 
 def tasks_for(named: list[tuple[str, Problem]], vary: Vary = (), method: str | None = None,
