@@ -71,11 +71,11 @@ def _engine(args: argparse.Namespace) -> dict[str, object]:
 
 
 def _close(rows: list[dict[str, object]], out: Path, quiet: bool, printer) -> None:  # noqa: ANN001
-    counts: dict[str, int] = {}
-    for r in rows:
-        counts[str(r.get("verdict"))] = counts.get(str(r.get("verdict")), 0) + 1
     if quiet:
         return
+    from .table import verdict_counts
+
+    counts = verdict_counts(rows)
     resumed = sum(1 for r in rows if r.get("resumed"))
     times = sorted(float(r.get("planning_time_s") or 0.0) for r in rows if not r.get("resumed"))
     said = ", ".join(f"{n} {v}" for v, n in sorted(counts.items())) or "nothing"

@@ -6,7 +6,7 @@ import base64
 import html
 from collections.abc import Sequence
 
-from .table import columns
+from .table import columns, verdict_counts
 
 Row = dict[str, object]
 
@@ -20,9 +20,7 @@ def _cell(value: object) -> str:
 def study_page(title: str, meta: dict[str, object], rows: Sequence[Row], figures: dict[str, bytes]) -> str:
     """The page: what was run, the counts by verdict, the figures, and a row per plan (each name
     links to the plan's folder)."""
-    counts: dict[str, int] = {}
-    for r in rows:
-        counts[str(r.get("verdict"))] = counts.get(str(r.get("verdict")), 0) + 1
+    counts = verdict_counts(list(rows))
     cols = [c for c in columns(list(rows)) if c not in ("source", "resumed")]
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
     body = []

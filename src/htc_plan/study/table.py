@@ -22,6 +22,14 @@ def columns(rows: list[dict[str, object]]) -> list[str]:
     return [*COLUMNS[:3], *extra, *COLUMNS[3:]]
 
 
+def verdict_counts(rows: list[dict[str, object]]) -> dict[str, int]:
+    """How many plans have each verdict."""
+    counts: dict[str, int] = {}
+    for row in rows:
+        counts[str(row.get("verdict"))] = counts.get(str(row.get("verdict")), 0) + 1
+    return counts
+
+
 def csv_text(rows: list[dict[str, object]]) -> str:
     out = io.StringIO()
     writer = csv.DictWriter(out, fieldnames=columns(rows), extrasaction="ignore", lineterminator="\n")
@@ -33,9 +41,7 @@ def csv_text(rows: list[dict[str, object]]) -> str:
 
 def write_table(out: Path, rows: list[dict[str, object]], meta: dict[str, object]) -> None:
     """batch.csv (a row per plan) and batch.json ({"study": meta, "counts": ..., "rows": [...]})."""
-    counts: dict[str, int] = {}
-    for row in rows:
-        counts[str(row.get("verdict"))] = counts.get(str(row.get("verdict")), 0) + 1
-    doc = {"study": meta, "counts": counts, "rows": [{k: row.get(k) for k in columns(rows)} for row in rows]}
+    names = columns(rows)  # once: it scans every row
+    doc = {"study": meta, "counts": verdict_counts(rows), "rows": [{k: row.get(k) for k in names} for row in rows]}
     write_atomic(out / "batch.csv", csv_text(rows))
     write_atomic(out / "batch.json", json.dumps(jsonable(doc), indent=1, allow_nan=False) + "\n")
