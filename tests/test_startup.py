@@ -11,7 +11,7 @@ import pytest
 from htc_plan.model.plan import csv_rows
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-HEAVY = ("matplotlib", "casadi", "scipy.special")
+HEAVY = ("matplotlib", "casadi", "scipy.special", "scipy.linalg")
 
 
 def imported_after(code: str) -> set[str]:
@@ -32,7 +32,8 @@ def test_check_imports_no_heavy_module():
 
 
 def test_plan_without_figures_imports_neither_matplotlib_nor_scipy_special(tmp_path):
-    """The analytic planner (its default arm mode) needs neither; the optimal one needs casadi."""
+    """The analytic planner (its default arm mode) needs neither; the optimal one needs casadi, and
+    LAPACK's banded Cholesky without the scipy.linalg package (optimal/bandsolve.py)."""
     problem = str(PROBLEMS / "paper-verification.toml")
     code = ("import contextlib, io, htc_plan.cli as c\nwith contextlib.redirect_stdout(io.StringIO()):\n"
             f"    c.main(['plan', {problem!r}, '--method', 'analytic', '--out', {str(tmp_path)!r}])")
@@ -72,3 +73,12 @@ def test_arm_reversal_kept_result_is_the_same_and_not_shared():
     assert np.array_equal(w2, fresh[0]) and np.array_equal(a2, fresh[1]) and np.array_equal(a1, a2)
     w3, _ = arm_reversal(k, 0.01)  # another step: marched anew
     assert not np.array_equal(w3, w2)
+
+
+def test_the_version_is_the_installed_packages():
+    """htc_plan.__version__ is a constant (no metadata lookup at run time); pyproject.toml reads it."""
+    from importlib.metadata import version
+
+    import htc_plan
+
+    assert htc_plan.__version__ == version("htc-plan")

@@ -24,8 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_solve_banded
 
+from .bandsolve import solve as banded_solve
 from .restoration import restore
 from .status import SolverStatus
 from .windows import Evaluation, Layout, Point, Structure, WindowFunctions, banded, factorise, free_band, start_point
@@ -105,7 +105,7 @@ class _Newton:
              + np.where(lay.has_u, (rc_u + pt.lam_u * self.r_u) / pt.s_u, 0.0))
         rhs = -self.r_d + lay.scatter(np.einsum("kri,kr->ki", ev.jac, q))[lay.n_fixed:]
         dy = np.zeros(lay.n_full)
-        dy[lay.n_fixed:] = cho_solve_banded((self.chol, False), rhs, check_finite=False)
+        dy[lay.n_fixed:] = banded_solve(self.chol, rhs)
         jdy = np.einsum("kri,ki->kr", ev.jac, dy[lay.idx])
         ds_l = np.where(lay.has_l, self.r_l + jdy, 0.0)
         ds_u = np.where(lay.has_u, self.r_u - jdy, 0.0)

@@ -4,8 +4,8 @@ Gauss-Newton steps on the rows' squared violation, banded like the Newton steps.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
+from .bandsolve import cholesky, solve
 from .status import SolverStatus
 from .windows import Evaluation, Layout, Point, WindowFunctions, banded, free_band, start_point
 
@@ -54,8 +54,7 @@ def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: f
             ab = free_band(banded(lay.n_full, blocks, lay.block), lay.n_fixed)
             ab[-1] += RESTORE_DELTA * max(1.0, float(ab[-1].max(initial=0.0)))
             dy = np.zeros(lay.n_full)
-            dy[lay.n_fixed:] = cho_solve_banded((cholesky_banded(ab, lower=False, check_finite=False), False),
-                                                -grad, check_finite=False)
+            dy[lay.n_fixed:] = solve(cholesky(ab), -grad)
             dy *= min(1.0, STEP_MAX / max(float(np.abs(dy).max(initial=0.0)), 1e-300))
             slope, alpha = float(grad @ dy[lay.n_fixed:]), 1.0
             for _ in range(MAX_BACKTRACKS):
@@ -67,6 +66,6 @@ def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: f
             else:
                 return SolverStatus.LINE_SEARCH_FAILED
             y, d = y + alpha * dy, trial
-    except (FloatingPointError, LinAlgError, ValueError):
+    except (FloatingPointError, ValueError):
         return SolverStatus.LINE_SEARCH_FAILED
     return SolverStatus.LINE_SEARCH_FAILED

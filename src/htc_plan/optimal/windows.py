@@ -8,7 +8,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from scipy.linalg import LinAlgError, cholesky_banded
+
+from .bandsolve import NotPositiveDefinite, cholesky
 
 SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
 DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
@@ -131,8 +132,8 @@ def factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, flo
         band = ab.copy()
         band[-1] += delta
         try:
-            return cholesky_banded(band, lower=False, check_finite=False), delta
-        except (LinAlgError, ValueError):
+            return cholesky(band), delta
+        except (NotPositiveDefinite, ValueError):
             delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
     return None, delta
 
