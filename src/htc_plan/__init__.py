@@ -18,9 +18,10 @@ Imports are deferred, so `import htc_plan` stays cheap.
 
 from __future__ import annotations
 
-from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+__version__ = "0.1.0"  # the one place it is written: pyproject.toml reads it (tool.setuptools.dynamic)
 
 if TYPE_CHECKING:
     from .checks.outcome import Outcome
@@ -31,21 +32,8 @@ if TYPE_CHECKING:
     from .planners.base import Hooks
 
 
-@cache
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version  # on demand: it costs ~20 ms
-
-    try:
-        return version("htc-plan")
-    except PackageNotFoundError:  # running from a source tree without installation
-        return "0.0.0"
-
-
 def __getattr__(name: str) -> object:
-    """htc_plan.__version__, read from the installed package's metadata on first use; and
-    htc_plan.EnvelopeSpec (the studies' envelope grid), imported on first use."""
-    if name == "__version__":
-        return _version()
+    """htc_plan.EnvelopeSpec (the studies' envelope grid), imported on first use."""
     if name == "EnvelopeSpec":
         from .study.envelope import EnvelopeSpec
 
