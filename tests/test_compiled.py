@@ -29,8 +29,26 @@ def test_compiled_once_then_loaded_and_equal(tmp_path, monkeypatch):
     args = [rng.normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
     for a, b in zip(fn(*args), fast(*args), strict=True):
         assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
-    spline.stage_functions(default_machine(), 10, 0.0371, declaration.Terms((1.0, 2.0, 3.0), 1e-5))
+
+
+@needs_cc
+def test_stage_functions_are_built_once_then_loaded_without_building(tmp_path, monkeypatch):
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    terms = declaration.Terms((1.0, 2.0, 3.0), 1e-5)
+    first = spline.stage_functions(default_machine(), 10, 0.0371, terms)
     assert len(list(tmp_path.glob("*.so"))) == 2  # full and trial: machine, grid and weights are data
+
+    def no_build(*args):
+        raise AssertionError("built although its library is in the cache")
+
+    monkeypatch.setattr(spline, "stage_casadi", no_build)
+    again = spline.stage_functions(default_machine(), 12, 0.05, declaration.Terms((1.0, 1.0, 1.0), 1e-6))
+    assert len(list(tmp_path.glob("*.so"))) == 2
+    z = np.random.default_rng(3).normal(size=first.trial.inputs[0].shape) * 0.1
+    p = np.random.default_rng(4).normal(size=first.trial.inputs[1].shape)
+    again = spline.stage_functions(default_machine(), 10, 0.0371, terms)
+    for a, b in zip(first.trial(z, p), again.trial(z, p), strict=True):
+        assert np.array_equal(a, b)
 
 
 def test_without_a_compiler_casadi_evaluates(tmp_path, monkeypatch):
@@ -53,14 +71,37 @@ def test_a_broken_compiler_falls_back(tmp_path, monkeypatch):
     assert not list(tmp_path.glob("*.so"))
 
 
-def test_buffered_evaluation_equals_mapped_casadi():
-    """Stage functions over many intervals, evaluated in place in chunks, equal casadi's map."""
+@pytest.mark.parametrize("threads", ["1", "3"])
+def test_buffered_evaluation_equals_mapped_casadi(threads, monkeypatch):
+    """Stage functions over many intervals, evaluated in place in chunks (on one thread or on
+    three), equal casadi's map."""
+    monkeypatch.setenv("HTC_PLAN_THREADS", threads)
     fn = stage()
-    n = spline.Buffered.CHUNK * 2 + 7
+    n = spline.Buffered.CHUNK * 4 + 7
     rng = np.random.default_rng(4)
     args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in() - 1)]
     k = declaration.data(default_machine(), 0.05, declaration.Terms((1.0, 2.0, 0.5), 1e-6))
-    got = spline.Buffered(fn, n, [k])(*args)
+    buffered = spline.Buffered(fn, n, [k])
+    assert buffered.threads == int(threads)
+    got = buffered(*args)
     want = fn.map(n)(*[a.T for a in args], np.tile(k[:, None], (1, n)))
     for g, w in zip(got, want, strict=True):
         assert np.allclose(g, np.array(ca.densify(w)).T, atol=1e-12)
+
+
+def test_reused_outputs_stay_valid_until_the_next_call_but_one():
+    fn = spline.stage_casadi()[1]  # trial: cost, rows
+    n = spline.Buffered.CHUNK + 3
+    k = declaration.data(default_machine(), 0.05, declaration.Terms((1.0, 2.0, 0.5), 1e-6))
+    rng = np.random.default_rng(5)
+    a, b = (rng.normal(size=(n, fn.nnz_in(0))) * 0.1 for _ in range(2))
+    p = rng.normal(size=(n, fn.nnz_in(1)))
+    fresh = spline.Buffered(fn, n, [k])
+    want_a, want_b = fresh(a, p), fresh(b, p)
+    reused = spline.Buffered(fn, n, [k], reuse=True)
+    got_a = reused(a, p)
+    got_b = reused(b, p)  # the other set: got_a still holds a's values
+    for g, w in zip(got_a + got_b, want_a + want_b, strict=True):
+        assert np.array_equal(g, w)
+    reused(b, p)  # the next call but one overwrites got_a's arrays
+    assert np.array_equal(got_a[1], want_b[1])

@@ -4,6 +4,11 @@ The hash of the C source casadi generates for a function (with the compiler, its
 platform and casadi's version) is the cache key: the same function loads the library built
 before, and a changed one is built anew beside it. Where no C compiler works, or HTC_PLAN_NO_COMPILE is set, the
 function is returned as it is and casadi's virtual machine evaluates it (slower, same values).
+
+`compiled_as` skips building the function when its library is there: its key is the source of
+the code that declares it (htc_plan's model and optimal packages) with the caller's own key, so
+that a command which plans once does not spend ~30 ms building and generating a function only to
+find it compiled.
 """
 
 from __future__ import annotations
@@ -14,6 +19,8 @@ import platform
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 
 import casadi as ca
@@ -34,6 +41,10 @@ def _compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
+def _key(cc: str, *parts: str) -> str:
+    return hashlib.sha256("\n".join([*parts, cc, *FLAGS, platform.machine(), ca.__version__]).encode()).hexdigest()
+
+
 def compiled(fn: ca.Function) -> ca.Function:
     """fn as an external function from compiled C (cached), or fn itself when that is not possible."""
     if os.environ.get("HTC_PLAN_NO_COMPILE"):
@@ -42,17 +53,51 @@ def compiled(fn: ca.Function) -> ca.Function:
     if cc is None:
         return fn
     name = fn.name()
-    gen = ca.CodeGenerator(name, {"with_header": False})
-    gen.add(fn)
-    source = gen.dump()
-    key = hashlib.sha256("\n".join([source, cc, *FLAGS, platform.machine(), ca.__version__]).encode()).hexdigest()
-    lib = cache_dir() / f"{name}-{key[:20]}.so"
+    source = _source(fn)
+    lib = cache_dir() / f"{name}-{_key(cc, source)[:20]}.so"
     try:
         if not lib.exists():
             _build(cc, source, lib)
         return ca.external(name, str(lib))
     except (OSError, RuntimeError, subprocess.SubprocessError):
         return fn
+
+
+@cache
+def _declaring_source() -> str:
+    """The hash of the source of htc_plan's model and optimal packages, which declare the functions."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted([*root.glob("model/*.py"), *root.glob("optimal/*.py")]):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def compiled_as(name: str, key: str, build: Callable[[], ca.Function]) -> ca.Function:
+    """The function `build()` would return (named name; key: whatever else it depends on), as
+    compiled C: loaded without calling build when its library is in the cache, else built,
+    compiled and kept; build() itself where compiling is not possible."""
+    cc = None if os.environ.get("HTC_PLAN_NO_COMPILE") else _compiler()
+    if cc is None:
+        return build()
+    lib = cache_dir() / f"{name}-{_key(cc, _declaring_source(), name, key)[:20]}.so"
+    if lib.exists():
+        try:
+            return ca.external(name, str(lib))
+        except RuntimeError:  # unreadable or from elsewhere: build it again below
+            pass
+    fn = build()
+    try:
+        _build(cc, _source(fn), lib)
+        return ca.external(name, str(lib))
+    except (OSError, RuntimeError, subprocess.SubprocessError):
+        return fn
+
+
+def _source(fn: ca.Function) -> str:
+    gen = ca.CodeGenerator(fn.name(), {"with_header": False})
+    gen.add(fn)
+    return gen.dump()
 
 
 def _build(cc: str, source: str, lib: Path) -> None:

@@ -67,7 +67,8 @@ def _on_dask(tasks: Sequence[Task], todo: list[int], out: Path, workers: int | N
                                f"no dask scheduler could be reached there ({type(exc).__name__}: {exc})") from None
     else:
         cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)  # any free port: no clash
+                               dashboard_address=":0", silence_logs=logging.ERROR,  # any free port: no clash
+                               env={"HTC_PLAN_THREADS": "1"})  # one plan per core: no threads inside it
         client = Client(cluster)
     try:
         futures = [client.submit(run_task, tasks[i], str((out / tasks[i].name).resolve()), pure=False,
