@@ -324,8 +324,19 @@ def declared(f: Features = DEFAULT_FEATURES) -> Declared:
         ca.Function("values", [x0, u, x1, p, k], [scaled_rows(s)]))
 
 
-ROW_NAMES: tuple[str, ...] = declared().row_names  # of the default problem
-LIMIT_NAMES = frozenset(declared(Features(cabin_limits=True)).row_names)  # every limit a row can carry
+@lru_cache(maxsize=1)
+def limit_names() -> frozenset[str]:
+    """Every limit a row can carry (built on first use: declaring costs ~10 ms)."""
+    return frozenset(declared(Features(cabin_limits=True)).row_names)
+
+
+def __getattr__(name: str) -> object:
+    """ROW_NAMES (the default problem's rows) and LIMIT_NAMES (limit_names()), declared on first use."""
+    if name == "ROW_NAMES":
+        return declared().row_names
+    if name == "LIMIT_NAMES":
+        return limit_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def bounds(k: np.ndarray, factors: Mapping[str, float] | None = None, margin: float = MARGIN,
@@ -343,7 +354,7 @@ def limits(m: Machine) -> dict[str, tuple[float, float]]:
     k = data(m, 1.0, Terms())
     scale = np.asarray(declared().scales(k), dtype=float).ravel()
     lo, hi = bounds(k, margin=1.0)
-    pairs = zip(ROW_NAMES, lo * scale, hi * scale, strict=True)
+    pairs = zip(declared().row_names, lo * scale, hi * scale, strict=True)
     return {name: (float(a), float(b)) for name, a, b in pairs}  # onset rows twice, same bounds
 
 
@@ -351,7 +362,7 @@ def tightened(factors: Mapping[str, float], broken: Mapping[str, float]) -> dict
     """Factors with each broken limit shrunk by its ratio of bound to peak (broken: name -> ratio)."""
     out = dict(factors)
     for name, ratio in broken.items():
-        if name in LIMIT_NAMES:
+        if name in limit_names():
             out[name] = out.get(name, 1.0) * min(0.995, 0.995 * ratio)
     return out
 
