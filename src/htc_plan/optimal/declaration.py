@@ -371,7 +371,8 @@ def cost_terms(x: np.ndarray, u: np.ndarray, par: np.ndarray, k: np.ndarray, f: 
                ) -> dict[str, float]:
     """Each named cost term summed over the grid, for node states x (N+1, NX), controls u (N, NU)
     and stage parameters par (N, NPAR): the objective every solver minimises, for comparing plans."""
-    n = len(u)
+    from .buffered import Buffered  # here: buffered is not needed to declare
+
     d = declared(f)
-    values = np.asarray(d.costs.map(n)(x[:-1].T, u.T, x[1:].T, par.T, np.tile(k[:, None], (1, n))))
-    return dict(zip(d.cost_names, values.sum(axis=1).tolist(), strict=True))
+    values = Buffered(d.costs, len(u), [k])(x[:-1], u, x[1:], par)[0]  # in chunks: a map of N costs more than N
+    return dict(zip(d.cost_names, values.sum(axis=0).tolist(), strict=True))

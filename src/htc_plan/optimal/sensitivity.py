@@ -41,6 +41,7 @@ from ..model.plan import Plan, make_plan
 from ..model.problem import Problem
 from ..model.variants import machine_keys, value_of, with_value
 from . import spline
+from .buffered import Buffered
 from .compiled import compiled
 from .declaration import bounds, data, declared
 from .grid import dense, rollout
@@ -155,8 +156,8 @@ def _limit_name(key: str) -> str:
 class _Functions:
     """The spline form's stage functions over N intervals with one machine's data k (N, NDATA)."""
 
-    full_all: spline.Buffered
-    trial_all: spline.Buffered
+    full_all: Buffered
+    trial_all: Buffered
     k: np.ndarray
 
     def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray) -> list[np.ndarray]:
@@ -179,7 +180,7 @@ class Predictor:
         self.d = declared(task.features)
         n = self.grid.n
         full, trial = spline.stage_casadi(task.features)
-        self._full, self._trial = spline.Buffered(compiled(full), n), spline.Buffered(compiled(trial), n)
+        self._full, self._trial = Buffered(compiled(full), n), Buffered(compiled(trial), n)
         self.lay_idx = Layout.of(n, np.zeros((n, self.d.rows)), np.zeros((n, self.d.rows)), spline.STRUCTURE).idx
         duals = s.duals
         self.trusted = duals is not None and s.converged and bool(

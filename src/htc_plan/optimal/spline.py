@@ -19,8 +19,6 @@ node states and jerks of each window.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -28,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from ..model.machine import Machine
+from .buffered import Buffered
 from .compiled import compiled_as
 from .declaration import (
     DEFAULT_FEATURES,
@@ -76,85 +75,6 @@ def _window_states(zc: ca.SX, h: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         return (c[3] - 3 * c[2] + 3 * c[1] - c[0]) / h**3
 
     return x0, x1, ca.vertcat((a[0] - 2 * a[1] + a[2]) / h**2, jerk(r), jerk(p))
-
-
-def evaluation_threads() -> int:
-    """Threads that evaluate a Buffered function's chunks: HTC_PLAN_THREADS, else the cores this
-    process may use, at most 4 (the studies' single-threaded workers set 1: one plan per core)."""
-    try:
-        return max(1, int(os.environ["HTC_PLAN_THREADS"]))
-    except (KeyError, ValueError):
-        return max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
-
-
-_POOL: dict[int, ThreadPoolExecutor] = {}
-
-
-def _pool(threads: int) -> ThreadPoolExecutor:
-    if threads not in _POOL:
-        _POOL[threads] = ThreadPoolExecutor(threads, thread_name_prefix="htc-plan-eval")
-    return _POOL[threads]
-
-
-class Buffered:
-    """A casadi function of one interval evaluated over N intervals in place on numpy arrays (no
-    conversions): inputs and outputs are (N, size) arrays, row k holding interval k's values;
-    trailing inputs given as constants are set once for every interval.
-
-    Mapped in chunks of CHUNK intervals, since building a map costs more than linearly in its
-    width; the chunks are evaluated on evaluation_threads() threads (casadi's compiled and
-    virtual-machine evaluation release the GIL). With reuse, a call returns its output arrays
-    themselves, valid until the next call but one (two sets alternate), instead of copies."""
-
-    CHUNK = 500
-
-    def __init__(self, fn: ca.Function, n: int, constants: list[np.ndarray] | None = None,
-                 reuse: bool = False) -> None:
-        self.inputs = [np.zeros((n, fn.nnz_in(i))) for i in range(fn.n_in())]
-        for dst, value in zip(self.inputs[len(self.inputs) - len(constants or []):], constants or [], strict=True):
-            dst[...] = value  # the trailing inputs, the same for every interval, set once
-        self.reuse = reuse
-        sets = 2 if reuse else 1
-        self._outputs = [[np.zeros((n, fn.nnz_out(i))) for i in range(fn.n_out())] for _ in range(sets)]
-        self._turn = 0
-        maps: dict[int, ca.Function] = {}
-        self._calls: list[list[tuple]] = [[] for _ in range(sets)]
-        for start in range(0, n, self.CHUNK):
-            stop = min(n, start + self.CHUNK)
-            width = stop - start
-            if width not in maps:
-                maps[width] = fn.map(width)
-            for outputs, calls in zip(self._outputs, self._calls, strict=True):
-                buffer, evaluate = maps[width].buffer()
-                for i, a in enumerate(self.inputs):
-                    buffer.set_arg(i, memoryview(a[start:stop].reshape(-1)))
-                for i, a in enumerate(outputs):
-                    buffer.set_res(i, memoryview(a[start:stop].reshape(-1)))
-                calls.append((buffer, evaluate))
-        self.threads = min(evaluation_threads(), len(self._calls[0]))
-
-    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
-        for dst, src in zip(self.inputs, args, strict=False):  # the leading inputs; constants stay
-            dst[...] = src
-        calls, outputs = self._calls[self._turn], self._outputs[self._turn]
-        self._turn = (self._turn + 1) % len(self._calls)
-        if self.threads > 1:
-            parts = [calls[i::self.threads] for i in range(self.threads)]
-            failed = any(list(_pool(self.threads).map(_evaluate, parts)))  # every part done before any returns
-        else:
-            failed = _evaluate(calls)
-        if failed:
-            raise FloatingPointError("stage function evaluation failed")
-        return list(outputs) if self.reuse else [a.copy() for a in outputs]
-
-
-def _evaluate(calls: list[tuple]) -> bool:
-    """Evaluate each (buffer, evaluate) pair; True if any failed."""
-    failed = False
-    for buffer, evaluate in calls:
-        evaluate()
-        failed |= buffer.ret() != 0
-    return failed
 
 
 @dataclass(frozen=True)
