@@ -64,7 +64,10 @@ def main() -> None:
     ap.add_argument("--src", type=Path, action="append", help="source tree to import htc_plan from (repeatable)")
     args = ap.parse_args()
     trees = args.src or [ROOT / "src"]
-    envs = [dict(os.environ, PYTHONPATH=str(tree.resolve()), CI="1") for tree in trees]
+    # as a user's Python runs: bytecode cached (PYTHONDONTWRITEBYTECODE would compile every
+    # module from source on every run, ~50 ms of htc_plan's own)
+    base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    envs = [dict(base, PYTHONPATH=str(tree.resolve()), CI="1") for tree in trees]
     names = [f"tree {i + 1}" for i in range(len(trees))]
     for name, tree in zip(names, trees, strict=True):
         print(f"{name}: {tree}")
@@ -73,7 +76,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as out:
         for label, cmd in commands(out):
             for env in envs:
-                wall(cmd, env)  # once to warm the file cache (and the optimal planner's compiled functions)
+                wall(cmd, env)  # once to warm the file cache, the bytecode and the compiled stage functions
             times: list[list[float]] = [[] for _ in envs]
             cpu: list[list[float]] = [[] for _ in envs]
             for _ in range(args.runs):
