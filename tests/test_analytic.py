@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from htc_plan.checks.verify import verify
 from htc_plan.model.kinematics import cabin_g
-from htc_plan.planners.analytic import plan_analytic, roll_angle
+from htc_plan.planners.analytic import onset_step, plan_analytic, roll_angle
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,9 @@ def test_checkpoints(plan):
 
 
 def test_reversal_tracks_the_whole_profile(plan):
-    """The default offset method is exact in |G|; roll and pitch then give Gx, Gy, Gz exactly."""
-    assert np.abs(plan.g - plan.g_ref).max() < 1e-4
+    """The default offset method is exact in |G|; roll and pitch then give Gx, Gy, Gz exactly (to
+    round-off: every sample is one pass's exact state, where it slows ahead of the offset too)."""
+    assert np.abs(plan.g - plan.g_ref).max() < 1e-9
 
 
 def test_elliptic_tracks_outside_the_offset(verification_problem):
@@ -75,8 +76,25 @@ def test_pitch_compensation_for_pure_gz(plan, htc07):
 @given(levels(3, 2, (1.2, 6.0)), levels(3, 2, (1.2, 6.0)), st.floats(0.3, 4.0), st.floats(1.0, 4.0))
 def test_inverse_then_forward_returns_the_demand(start, level, onset, hold):
     """Random feasible demands (|G| >= 1 throughout, from a 3 s hold so that an offset can begin
-    early): forward kinematics of the inverse returns the demand."""
+    early): forward kinematics of the inverse returns the demand, to round-off (6.2 is solved
+    untruncated and each sample is an exact state of the forward or the backward pass, at the
+    samples where the plan changes pass too)."""
     p = plan_analytic(step_problem(start, level, onset, hold, first_hold=3.0))
     achieved = np.column_stack(cabin_g(p.column("psi_d"), p.column("psi_dd"), p.column("phi"),
                                        p.column("theta"), 8.0, 9.81))
-    assert np.abs(achieved - p.g_ref).max() < 1e-4
+    assert np.abs(achieved - p.g_ref).max() < 1e-9
+
+
+def test_onset_step_solves_6_2_untruncated():
+    """6.7 keeps (ψ̇ + ψ̈·dt)⁴ to second order in dt (paper, section 6), so its root 6.8 misses k by
+    the dt³ and dt⁴ terms; the polished root meets it to round-off. ψ̇ = 2.693 rad/s is the paper's
+    6 g speed (section 7), k that of 7 g on HTC-07's 8 m arm (arm_k), dt = 0.005 s the paper's step."""
+    w, dt = 2.693, 0.005
+    k = (7.0**2 - 1.0) * (9.81 / 8.0) ** 2
+    a2 = 1 + 6 * w**2 * dt**2
+    printed = (-2 * w**3 * dt + np.sqrt(-2 * w**6 * dt**2 - w**4 + a2 * k)) / a2
+    acc = onset_step(w, k, dt)
+    assert abs((w + printed * dt) ** 4 + printed**2 - k) > 5e-5  # 4·ψ̇·ψ̈³·dt³ ≈ 1e-4 (ψ̈ ≈ 4.2)
+    assert abs((w + acc * dt) ** 4 + acc**2 - k) < 1e-12 * k
+    assert acc == pytest.approx(printed, rel=1e-5)
+

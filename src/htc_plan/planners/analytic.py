@@ -12,6 +12,9 @@ the quadratic 6.8. For offsets, where 6.8 has no real root, two methods:
   pass marches 6.8 from the first sample, capped by the backward one. Where the cap holds, the
   arm slows down early, while the plateau still holds, and the tangential load makes up |G|.
 
+6.7 drops the dt³ and dt⁴ terms of (ψ̇ + ψ̈·dt)⁴, which leaves |G| off by ~1e-6 g at HTC-07's
+speeds; Newton steps on the untruncated equation make ψ̇⁴ + ψ̈² = k hold to round-off.
+
 Steps 3-4, roll and pitch, depart from the printed roots 6.17-6.19 and 6.24-6.26: squaring adds
 spurious roots and arctan loses the branch (6.18 gives Gy with the wrong sign for |φ| < 90°, and
 6.23/6.24 carry a sign typo). The equivalent, root-free forms (model.md) are used:
@@ -44,12 +47,27 @@ def arm_k(g_ref: np.ndarray, d: float, g: float) -> np.ndarray:
 
 
 def onset_step(w: float, k: float, dt: float) -> float | None:
-    """The + root of 6.8: the arm acceleration after speed w with target k, or None if none is real."""
+    """The arm acceleration (rad/s²) after speed w (rad/s) that meets k (rad⁴/s⁴) at the next
+    sample, ψ̇ = w + ψ̈·dt: the + root of 6.8, polished by Newton steps on the untruncated
+    (w + ψ̈·dt)⁴ + ψ̈² = k; None where 6.8 has no real root."""
     a2 = 1.0 + 6.0 * w * w * dt * dt
     disc = -2.0 * w**6 * dt * dt - w**4 + a2 * k
     if disc < 0.0:
         return None
-    return (-2.0 * w**3 * dt + math.sqrt(disc)) / a2
+    acc = (-2.0 * w**3 * dt + math.sqrt(disc)) / a2
+    x = w + acc * dt
+    residual = x**4 + acc * acc - k
+    for _ in range(3):  # Newton; 6.8's root is close: its residual is O(dt³), one step mostly does
+        slope = 4.0 * dt * x**3 + 2.0 * acc
+        if slope <= 0.0:  # at or beside the vertex (a double root) a step would diverge
+            break
+        polished = acc - residual / slope
+        y = w + polished * dt
+        left = y**4 + polished * polished - k
+        if abs(left) >= abs(residual):
+            break
+        acc, x, residual = polished, y, left
+    return acc
 
 
 def _march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
