@@ -3,11 +3,15 @@
 import numpy as np
 import pytest
 from helpers import levels, step_problem
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from htc_plan.checks.diagnose import diagnose
 from htc_plan.checks.verify import verify
+from htc_plan.model.demand import Segment, demand_from_segments
 from htc_plan.model.kinematics import cabin_g
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem
 from htc_plan.planners.analytic import onset_step, plan_analytic, roll_angle
 
 
@@ -98,3 +102,38 @@ def test_onset_step_solves_6_2_untruncated():
     assert abs((w + acc * dt) ** 4 + acc**2 - k) < 1e-12 * k
     assert acc == pytest.approx(printed, rel=1e-5)
 
+
+def two_ramps(start, first, second, onsets, holds):  # noqa: ANN001
+    """Each axis holds its start 3 s, ramps to first, holds, ramps to second, holds (g, g/s, s)."""
+    axes = {a: [Segment(start[i], None, 3.0), Segment(first[i], onsets[0], holds[0]),
+                Segment(second[i], onsets[1], holds[1])] for i, a in enumerate(("gx", "gy", "gz"))}
+    return Problem("two ramps", default_machine(), demand_from_segments("two ramps", start, axes))
+
+
+@settings(max_examples=40, deadline=None)
+@given(levels(3, 2, (1.2, 9.0)), levels(3, 2, (1.2, 9.0)), levels(3, 2, (1.2, 9.0)),
+       st.tuples(st.floats(0.3, 6.0), st.floats(0.3, 6.0)), st.tuples(st.floats(0.5, 3.0), st.floats(0.5, 3.0)))
+def test_plans_of_feasible_demands_are_consistent(start, first, second, onsets, holds):
+    """Issue 14: each joint's rate agrees with its angle and its acceleration with its rate (verify's
+    consistency checks), also where the arm changes from the forward to the backward pass (an
+    offset, or a plateau between ramps), on random demands that diagnose finds feasible."""
+    p = two_ramps(start, first, second, onsets, holds)
+    assume(not diagnose(p))
+    v = verify(plan_analytic(p), p.machine)
+    for joint in ("arm", "roll", "pitch"):
+        assert not v.check(f"{joint}.consistency").violated, (joint, v.check(f"{joint}.consistency").peak)
+
+
+@pytest.mark.parametrize("gz", [(2.0, 7.0, 2.0), (7.0, 2.0, 7.0)])
+def test_slow_ramps_are_consistent_and_exact(gz):
+    """Pure Gz at 0.5 g/s (two_ramps, 2 s holds): where the arm follows |G| almost quasi-statically
+    both passes differ by their difference convention only, and the plan once zig-zagged between
+    them at the ends of the ramps (arm.consistency broken by up to 1e-4 rad/s). Now consistent, and
+    ψ̇⁴ + ψ̈² = k (6.9) at every sample."""
+    p = two_ramps((0, 0, gz[0]), (0, 0, gz[1]), (0, 0, gz[2]), (0.5, 0.5), (2.0, 2.0))
+    plan = plan_analytic(p)
+    assert not verify(plan, p.machine).check("arm.consistency").violated
+    w, a = plan.column("psi_d"), plan.column("psi_dd")
+    k = (np.sum(plan.g_ref**2, axis=1) - 1.0) * (9.81 / 8.0) ** 2
+    assert np.abs(w**4 + a**2 - k).max() < 1e-9 * k.max()
+    assert np.abs(plan.g - plan.g_ref).max() < 1e-9

@@ -11,6 +11,9 @@ the quadratic 6.8. For offsets, where 6.8 has no real root, two methods:
   by time reversal. A backward pass marches 6.8 from the last sample in reversed time; a forward
   pass marches 6.8 from the first sample, capped by the backward one. Where the cap holds, the
   arm slows down early, while the plateau still holds, and the tangential load makes up |G|.
+  The passes difference the other way round (forward: ψ̈(i) = (ψ̇(i) − ψ̇(i−1))/dt; backward:
+  ψ̈(i) = (ψ̇(i+1) − ψ̇(i))/dt), so the plan changes pass only where the step between them lies
+  between the two accelerations (see arm_reversal). Each sample is one pass's exact state.
 
 6.7 drops the dt³ and dt⁴ terms of (ψ̇ + ψ̈·dt)⁴, which leaves |G| off by ~1e-6 g at HTC-07's
 speeds; Newton steps on the untruncated equation make ψ̇⁴ + ψ̈² = k hold to round-off.
@@ -95,8 +98,8 @@ def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Arm speed and acceleration (rad/s, rad/s²) exact in |G|, by a backward then a forward pass.
 
     The backward pass B marches 6.8 in reversed time (offsets become onsets). The forward pass
-    marches 6.8 from the first sample but never above B: where B is lower, or 6.8 has no real
-    root, it takes B's state, so the arm slows down ahead of each offset.
+    marches 6.8 from the first sample, capped by B where B slows the arm: there it takes B's
+    state, so the arm slows down ahead of each offset (see _reversal for where and how).
 
     The last result is kept (copies handed out): diagnose and the analytic warm start of one
     plan march the same k, a Python loop of ~4 µs a sample.
@@ -111,18 +114,69 @@ def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return w, a
 
 
+def between(rate: float, a0: float, a1: float) -> bool:
+    """Whether a step's mean acceleration (rad/s²) lies between the accelerations at its ends, as
+    verify's consistency check asks (up to round-off)."""
+    slack = 1e-12 * (abs(rate) + abs(a0) + abs(a1) + 1.0)
+    return min(a0, a1) - slack <= rate <= max(a0, a1) + slack
+
+
 def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    wb, ab, _ = _march(k[::-1], dt)
+    """The forward pass F over the backward pass B, sample by sample, publishing one pass's exact
+    state (ψ̇, ψ̈) at each. F differences backward, B forward: along either the step's mean
+    acceleration is an end's. Where they meet, the rules keep it between the two ends:
+
+    - On B while B slows the arm (ψ̈ < 0): a slowing arm is marched stably only backwards
+      (on ψ̈ = −sqrt(k − ψ̇⁴), dψ̈/dψ̇ > 0: a speed error grows forward in time), so F there
+      oscillates about B or has no root; leaving B for F's lower samples would zig-zag.
+      B is left at a restart (no real root of 6.8 in reversed time: B's next step is a jump).
+    - F is capped by B only where B slows the arm. Where B speeds it up, B is the mirror case
+      (F marches stably there, B oscillates about the quasi-static speed k^¼): B's speed there
+      is its difference convention's (up to 2e-3 rad/s below F's in the stress demands), not a
+      bound the future sets.
+    - F joins B at the latest sample j since F left B whose step from F, (ψ̇_B(j) − ψ̇(j−1))/dt,
+      lies between ψ̈(j−1) and B's ψ̈(j), or between ψ̈(j−1) and −ψ̈_B(j) (the arm's acceleration
+      changes sign within the step; |G| depends on ψ̈² only), the samples after j from B.
+    """
+    wb, ab, reset = _march(k[::-1], dt)
     wbl, abl, ks = wb[::-1].tolist(), (-ab[::-1]).tolist(), k.tolist()
-    w, a = [wbl[0]], [abl[0]]
-    for i in range(1, len(ks)):
-        acc = onset_step(w[-1], ks[i], dt)
-        if acc is not None and w[-1] + acc * dt <= wbl[i]:
-            w.append(w[-1] + acc * dt)
-            a.append(acc)
-        else:
+    restart = reset[::-1].tolist()
+    n = len(ks)
+    w, a, on_b = [wbl[0]], [abl[0]], [True]
+
+    def join_sign(j: int) -> float | None:
+        """+1 or −1 for B's acceleration at j where F's state at j − 1 may step to B's at j."""
+        if on_b[j - 1] and not restart[j - 1]:
+            return 1.0
+        rate = (wbl[j] - w[j - 1]) / dt
+        if between(rate, a[j - 1], abl[j]):
+            return 1.0
+        flipped_ok = j + 1 >= n or between(abl[j], -abl[j], abl[j + 1])  # B's own next step
+        return -1.0 if flipped_ok and between(rate, a[j - 1], -abl[j]) else None
+
+    for i in range(1, n):
+        if on_b[-1] and abl[i] < 0.0 and not restart[i - 1]:
             w.append(wbl[i])
             a.append(abl[i])
+            on_b.append(True)
+            continue
+        acc = onset_step(w[-1], ks[i], dt)
+        if acc is not None and (w[-1] + acc * dt <= wbl[i] or abl[i] >= 0.0):
+            w.append(w[-1] + acc * dt)
+            a.append(acc)
+            on_b.append(False)
+            continue
+        j, sign = i, join_sign(i)
+        while sign is None and not on_b[j - 1] and not restart[j - 1]:
+            j -= 1
+            sign = join_sign(j)
+        if sign is None:  # no consistent join since F left B (not met in the stress demands): at i
+            j, sign = i, 1.0
+        del w[j:], a[j:], on_b[j:]
+        for m in range(j, i + 1):
+            w.append(wbl[m])
+            a.append(sign * abl[m] if m == j else abl[m])
+            on_b.append(True)
     return np.array(w), np.array(a)
 
 
