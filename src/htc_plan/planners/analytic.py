@@ -102,7 +102,7 @@ def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     state, so the arm slows down ahead of each offset (see _reversal for where and how).
 
     The last result is kept (copies handed out): diagnose and the analytic warm start of one
-    plan march the same k, a Python loop of ~4 µs a sample.
+    plan march the same k, a Python loop of ~2 µs a sample.
     """
     key = (float(dt), np.ascontiguousarray(k, dtype=float).tobytes())
     if key in _LAST_REVERSAL:
