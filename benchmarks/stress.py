@@ -108,8 +108,10 @@ def run_one(method: str, p: Problem, limits: object) -> dict[str, object]:
     success = bool(plan.solver.success)
     found = judge_plan(plan, limits) if success else []
     handed = list((plan.solver.extra or {}).get("fallbacks_to_ipopt") or [])
+    ver = verify(plan, p.machine)
+    inconsistent = [c.name for c in ver.violated if c.name.endswith(".consistency")]
     return {"name": p.name, "time": elapsed, "cpu": cpu, "crash": "", "success": success,
-            "ok": verify(plan, p.machine).ok, "oracle": [str(f) for f in found[:3]], "handed": handed,
+            "ok": ver.ok, "inconsistent": inconsistent, "oracle": [str(f) for f in found[:3]], "handed": handed,
             "objective": plan.solver.objective, "reason": plan.solver.message.split(":")[0].split(";")[-1].strip()[:60]}
 
 
@@ -162,7 +164,7 @@ def main() -> None:
     slow: list[tuple[float, str, list[str]]] = []
     for method in args.methods:
         counts, reasons, times, cpus = collections.Counter(), collections.Counter(), [], []
-        handed_over = collections.Counter()
+        handed_over, inconsistent = collections.Counter(), collections.Counter()
         for r in records(method, problems, limits, client):
             times.append(r["time"])
             cpus.append(r["cpu"])
@@ -171,6 +173,8 @@ def main() -> None:
                 print(f"crash: {method} {r['name']}: {r['crash']}", file=sys.stderr)
                 continue
             counts["handed"] += bool(r["handed"])
+            counts["inconsistent"] += bool(r["inconsistent"])
+            inconsistent.update(r["inconsistent"])
             for status in r["handed"]:
                 handed_over[status] += 1
             if method == "optimal":
@@ -191,6 +195,9 @@ def main() -> None:
               f"{q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} | {max(times):.2f} | {np.median(cpus):.3f} | {max(cpus):.2f} |")
         for reason, n in reasons.most_common(4):
             print(f"|  | | {n}: {reason} | | | | | | | | | | |")
+        which = ", ".join(f"{n} {name}" for name, n in sorted(inconsistent.items()))
+        print(f"|  | | plans whose columns disagree (a *.consistency check, success or not): "
+              f"{counts['inconsistent']}{f' ({which})' if which else ''} | | | | | | | | | | |")
         if counts["handed"]:
             why = ", ".join(f"{n} {status}" for status, n in handed_over.most_common())
             print(f"\n{method}: the banded solver handed {counts['handed']} demands to IPOPT ({why})\n")
