@@ -65,9 +65,12 @@ def compiled(fn: ca.Function) -> ca.Function:
 
 @cache
 def _declaring_source() -> str:
-    """The hash of the source of htc_plan's model and optimal packages, which declare the functions."""
+    """The hash of the source of htc_plan's model and optimal packages, which declare the functions,
+    and of htc_plan's version (for an installation without its .py files)."""
+    from .. import __version__
+
     root = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(__version__.encode())
     for path in sorted([*root.glob("model/*.py"), *root.glob("optimal/*.py")]):
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
