@@ -135,7 +135,8 @@ def start_cluster(workers: int) -> tuple[object, object]:
     here = Path(__file__).resolve()
     paths = [str(here.parent), str(here.parents[1] / "tests"), os.environ.get("PYTHONPATH", "")]
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in paths if p)
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None,
+                           env={"HTC_PLAN_THREADS": "1"})  # one plan per core, as the studies run them
     return cluster, Client(cluster)
 
 
