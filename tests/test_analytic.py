@@ -137,3 +137,25 @@ def test_slow_ramps_are_consistent_and_exact(gz):
     k = (np.sum(plan.g_ref**2, axis=1) - 1.0) * (9.81 / 8.0) ** 2
     assert np.abs(w**4 + a**2 - k).max() < 1e-9 * k.max()
     assert np.abs(plan.g - plan.g_ref).max() < 1e-9
+
+
+def test_a_dip_in_g_faster_than_the_arm_stays_one_motion():
+    """Found by the 10,000-demand stress run (benchmarks/stress.py, wide, seed 14, demand 1421):
+    while |G| rises slowly (Gy at 0.58 g/s), a fast Gx onset through 0 (12.5 g/s, beyond HTC-07's
+    10 g/s) makes |G|² fall by 0.006 g² in one 5 ms sample, less than any step from the arm's
+    state can reach (6.8 has no real root), and no join to the backward pass is consistent. The
+    arm once jumped onto it (arm.consistency broken by 1.2e-4 rad/s); now it takes the step
+    nearest |G| and |G| stays above the demand there, by 2e-4 g (< 1e-3 g), one motion throughout."""
+    start = (-0.1015, 0.2722, 2.1344)
+    axes = {"gx": [Segment(-0.1015, None, 1.1411), Segment(0.8586, 12.54, 0.5)],
+            "gy": [Segment(0.2722, None, 0.6733), Segment(1.2, 0.5813, 0.0)],
+            "gz": [Segment(2.1344, None, 1.2674), Segment(2.0, 0.417, 0.0)]}
+    p = Problem("dip", default_machine(), demand_from_segments("dip", start, axes))
+    assert [f.axis for f in diagnose(p)] == ["gx"]  # the onset: the demand is infeasible there
+    plan = plan_analytic(p)
+    v = verify(plan, p.machine)
+    for joint in ("arm", "roll", "pitch"):
+        assert not v.check(f"{joint}.consistency").violated
+    excess = np.linalg.norm(plan.g, axis=1) - np.linalg.norm(plan.g_ref, axis=1)
+    assert excess.min() > -1e-9 and 1e-5 < excess.max() < 1e-3
+    assert np.abs(excess[plan.t < 1.1]).max() < 1e-9  # exact before the dip

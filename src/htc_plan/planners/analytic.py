@@ -73,6 +73,13 @@ def onset_step(w: float, k: float, dt: float) -> float | None:
     return acc
 
 
+def nearest_step(w: float, dt: float) -> float:
+    """The arm acceleration (rad/s²) after speed w (rad/s) that brings ψ̇⁴ + ψ̈² nearest a k below
+    every real root of 6.8: the vertex of its quadratic, where a demand's |G| falls faster than the
+    arm can follow (|G| then stays above the demand there, and the plan stays one motion)."""
+    return -2.0 * w**3 * dt / (1.0 + 6.0 * w * w * dt * dt)
+
+
 def _march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """March 6.8 through k; where no real root exists, restart at the quasi-static speed k^¼
     with zero acceleration (the one exact state there). Returns speed, acceleration, restarts."""
@@ -137,6 +144,9 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     - F joins B at the latest sample j since F left B whose step from F, (ψ̇_B(j) − ψ̇(j−1))/dt,
       lies between ψ̈(j−1) and B's ψ̈(j), or between ψ̈(j−1) and −ψ̈_B(j) (the arm's acceleration
       changes sign within the step; |G| depends on ψ̈² only), the samples after j from B.
+    - Where no such j exists (|G| falls faster than the arm can follow from F's state: a demand
+      diagnose finds infeasible), F goes on, with the step nearest |G| where 6.8 has no root:
+      |G| departs from the demand there, and the plan stays one motion.
     """
     wb, ab, reset = _march(k[::-1], dt)
     wbl, abl, ks = wb[::-1].tolist(), (-ab[::-1]).tolist(), k.tolist()
@@ -170,8 +180,13 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         while sign is None and not on_b[j - 1] and not restart[j - 1]:
             j -= 1
             sign = join_sign(j)
-        if sign is None:  # no consistent join since F left B (not met in the stress demands): at i
-            j, sign = i, 1.0
+        if sign is None:  # no consistent join since F left B: F goes on, exact in |G| where it can be
+            if acc is None:  # |G| changes faster than any step from here: the step nearest it
+                acc = nearest_step(w[-1], dt)
+            w.append(w[-1] + acc * dt)
+            a.append(acc)
+            on_b.append(False)
+            continue
         del w[j:], a[j:], on_b[j:]
         for m in range(j, i + 1):
             w.append(wbl[m])
