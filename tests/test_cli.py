@@ -96,6 +96,34 @@ def test_solver_failure_exits_1_with_a_reason(tmp_path):
     assert "did not converge" in info["solver"]["message"]
 
 
+@pytest.mark.parametrize("verb", ["plan", "compare"])
+def test_a_planner_that_raises_is_a_result_with_its_reason(tmp_path, monkeypatch, capsys, verb):
+    """Issue 14: an exception from a planner (here a FloatingPointError from the limited planner)
+    ends in exit 1 with the reason in the text and in summary.json, never a traceback; compare
+    still plans and writes the other methods."""
+    from htc_plan.planners import limited
+
+    def overflow(*args, **kwargs):
+        raise FloatingPointError("overflow in a ruckig step")
+
+    monkeypatch.setattr(limited, "plan_limited", overflow)
+    demand = tmp_path / "short.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n2,0,0,1.4\n2.5,0,0,4\n6,0,0,4\n")
+    out = tmp_path / "out"
+    args = [verb, str(demand), "--out", str(out)] + (["--method", "limited"] if verb == "plan" else [])
+    code = main(args)
+    said = capsys.readouterr().out
+    folder = out if verb == "plan" else out / "limited"
+    info = json.loads((folder / "summary.json").read_text())
+    assert info["exit_code"] == 1 and info["solver"]["status"] == "planner error"
+    assert "FloatingPointError: overflow in a ruckig step" in info["verdict"]
+    assert "the limited planner raised FloatingPointError" in said
+    if verb == "plan":
+        assert code == 1
+    else:  # compare exits as the optimal plan does; the others are still there
+        assert code == 0 and (out / "optimal" / "plan.csv").exists() and (out / "analytic" / "plan.csv").exists()
+
+
 def test_compare_writes_every_plan_and_the_table(tmp_path):
     demand = tmp_path / "short.csv"
     demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n2,0,0,1.4\n2.5,0,0,4\n6,0,0,4\n")

@@ -277,7 +277,14 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
         progress.stage(f"{problem.name}: {method}")
     hooks = Hooks(on_iteration=progress.iteration if progress is not None and progress.enabled else None,
                   on_log=_print if verbose else None, verbose=verbose, on_result=on_result)
-    plan = api.plan(problem, method, hooks)
+    try:
+        plan = api.plan(problem, method, hooks)
+    except ProblemError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a planner's fault is a result with its reason, never a traceback
+        from .planners.base import failed_plan
+
+        plan = failed_plan(problem, method, exc)
     result = outcome(plan, problem.machine, findings)
     return Run(result, summary(problem, result, time.perf_counter() - start))
 

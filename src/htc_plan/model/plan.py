@@ -19,6 +19,9 @@ REF_COLUMNS = ("gx_ref", "gy_ref", "gz_ref")
 CSV_COLUMNS = ("t", *JOINT_COLUMNS, *G_COLUMNS, *REF_COLUMNS)
 
 
+PLANNER_ERROR = "planner error"  # SolverReport.status of a plan whose planner raised (planners.base.failed_plan)
+
+
 @dataclass(frozen=True)
 class SolverReport:
     """What a solver said: like scipy's OptimizeResult, a failure is a result with a reason."""

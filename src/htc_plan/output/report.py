@@ -186,6 +186,7 @@ def compare_row(method: str, result: Outcome, run_time_s: float) -> dict[str, ob
         "violated": [c.name for c in v.violated],
         "binding": [c.name for c in v.binding],
         "solver_success": result.solver_ok,
+        "solver_message": "" if result.solver_ok else result.plan.solver.message,  # why it did not succeed
         "coupled_peak": vestibular(result.plan).measure("|coupled|").peak,
         "run_time_s": run_time_s,
     }
@@ -211,5 +212,7 @@ def compare_table(rows: list[dict[str, object]]) -> str:
         body.append([label, *[f"{tr[a]['rms']:.2g}/{tr[a]['max']:.2g}" for a in axes],
                      f"{r['coupled_peak']:.3g}", f"{r['run_time_s']:.3f}"])
         limits = f"violates {', '.join(r['violated']) or 'none'}; binding {', '.join(r['binding']) or 'none'}"
+        if r.get("solver_message"):
+            limits += f"; {r['solver_message']}"
         notes.append(textwrap.fill(f"{label}: {limits}", WIDTH, subsequent_indent="  "))
     return _table(header, body) + "\n" + "\n".join(notes)

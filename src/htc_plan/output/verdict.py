@@ -10,7 +10,7 @@ from ..checks.diagnose import Finding
 from ..checks.outcome import EXIT_LIMIT, EXIT_OK, Outcome
 from ..checks.verify import bound_text
 from ..model.machine import AXES, Machine
-from ..model.plan import Plan
+from ..model.plan import PLANNER_ERROR, Plan
 from .report import fmt_windows
 
 MOST = 3  # findings and broken limits named one by one; the rest counted
@@ -95,7 +95,8 @@ def plan_verdict(result: Outcome, machine: Machine) -> str:
     reasons += _counted(broken, "broken limits")
     s = plan.solver
     if s is not None and not s.success and (plan.method == "optimal" or not v.violated):
-        reasons.append(f"the solver did not succeed ({s.status}: {s.message})")
+        failed = f"the solver did not succeed ({s.status}: {s.message})"
+        reasons.append(s.message if s.status == PLANNER_ERROR else failed)
     if findings and v.ok and result.solver_ok:
         reasons.append("the plan itself keeps every limit")
     return f"exit {EXIT_LIMIT}: " + "; ".join(reasons)

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
-from ..model.plan import Plan
+import numpy as np
+
+from ..model.plan import JOINT_COLUMNS, PLANNER_ERROR, Plan, SolverReport, make_plan
 from ..model.problem import Method, Problem
 
 
@@ -38,3 +42,21 @@ def planner(method: Method | str) -> Planner:
     from ..optimal.planner import plan_optimal
 
     return plan_optimal
+
+
+def fault_text(exc: BaseException) -> str:
+    """An exception in one line: its type, its message and where it was raised (file:line)."""
+    last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+    where = f" (in {Path(last.filename).name}:{last.lineno})" if last else ""
+    return f"{type(exc).__name__}: {exc}{where}"
+
+
+def failed_plan(problem: Problem, method: str, exc: Exception) -> Plan:
+    """What a planner that raised leaves: no motion (the machine held at rest on the demand's grid,
+    which keeps every joint limit and follows nothing) and a failed report with the reason."""
+    t = problem.demand.grid(problem.rate_hz)
+    joints = np.zeros((len(t), len(JOINT_COLUMNS)))
+    report = SolverReport(False, PLANNER_ERROR, f"the {method} planner raised {fault_text(exc)}; "
+                          "there is no plan: the machine stays at rest")
+    return make_plan(t, joints, problem.demand.sample(t), problem.machine, method, report,
+                     point_m=problem.point_m)

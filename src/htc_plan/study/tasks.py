@@ -9,7 +9,6 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -82,10 +81,10 @@ def run_task(task: Task, folder: str) -> dict[str, object]:
         write_outputs(out, task.problem, result, elapsed)
         row |= _outcome_columns(result)
     except Exception as exc:  # noqa: BLE001 - a study never ends for one task: the row says why
-        last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
-        where = f" (in {Path(last.filename).name}:{last.lineno})" if last else ""
+        from ..planners.base import fault_text
+
         row |= {"method": task.method or str(task.problem.settings.method), "verdict": "error", "exit_code": 1,
-                "reason": f"{type(exc).__name__}: {exc}{where}"}
+                "reason": fault_text(exc)}
     row |= {"planning_time_s": round(time.perf_counter() - start, 4), "worker": _worker(), "key": task.key}
     try:
         write_atomic(out / ROW_FILE, json.dumps(jsonable(row), indent=1) + "\n")
