@@ -75,8 +75,10 @@ def onset_step(w: float, k: float, dt: float) -> float | None:
 
 def nearest_step(w: float, dt: float) -> float:
     """The arm acceleration (rad/s²) after speed w (rad/s) that brings ψ̇⁴ + ψ̈² nearest a k below
-    every real root of 6.8: the vertex of its quadratic, where a demand's |G| falls faster than the
-    arm can follow (|G| then stays above the demand there, and the plan stays one motion)."""
+    every real root of 6.8: the vertex of its quadratic (truncated as 6.7 is: not polished, since
+    the step is not exact anyway), where a demand's |G| falls faster than the arm can follow (|G|
+    then stays above the demand there, and the plan stays one motion). Greedy: each such step
+    is the nearest from where the arm is, not the path that returns to the demand soonest."""
     return -2.0 * w**3 * dt / (1.0 + 6.0 * w * w * dt * dt)
 
 
@@ -121,6 +123,10 @@ def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return w, a
 
 
+FLIP_MAX = 1e-3  # rad/s²: the largest ψ̈ a join flips (a tangential load step 2·d·ψ̈/g ≤ 0.0016 g at 8 m)
+JOIN_WINDOW = 400  # samples a join is searched back (2 s at 200 Hz): the march stays O(N)
+
+
 def between(rate: float, a0: float, a1: float) -> bool:
     """Whether a step's mean acceleration (rad/s²) lies between the accelerations at its ends, as
     verify's consistency check asks (up to round-off)."""
@@ -141,9 +147,10 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
       (F marches stably there, B oscillates about the quasi-static speed k^¼): B's speed there
       is its difference convention's (up to 2e-3 rad/s below F's in the stress demands), not a
       bound the future sets.
-    - F joins B at the latest sample j since F left B whose step from F, (ψ̇_B(j) − ψ̇(j−1))/dt,
-      lies between ψ̈(j−1) and B's ψ̈(j), or between ψ̈(j−1) and −ψ̈_B(j) (the arm's acceleration
-      changes sign within the step; |G| depends on ψ̈² only), the samples after j from B.
+    - F joins B at the latest sample j since F left B (at most JOIN_WINDOW back) whose step from
+      F, (ψ̇_B(j) − ψ̇(j−1))/dt, lies between ψ̈(j−1) and B's ψ̈(j), or between ψ̈(j−1) and
+      −ψ̈_B(j) where |ψ̈_B(j)| ≤ FLIP_MAX (the arm's acceleration changes sign within the step;
+      |G| depends on ψ̈² only, the tangential load's sign on ψ̈'s), the samples after j from B.
     - Where no such j exists (|G| falls faster than the arm can follow from F's state: a demand
       diagnose finds infeasible), F goes on, with the step nearest |G| where 6.8 has no root:
       |G| departs from the demand there, and the plan stays one motion.
@@ -161,7 +168,7 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         rate = (wbl[j] - w[j - 1]) / dt
         if between(rate, a[j - 1], abl[j]):
             return 1.0
-        flipped_ok = j + 1 >= n or between(abl[j], -abl[j], abl[j + 1])  # B's own next step
+        flipped_ok = abs(abl[j]) <= FLIP_MAX and (j + 1 >= n or between(abl[j], -abl[j], abl[j + 1]))
         return -1.0 if flipped_ok and between(rate, a[j - 1], -abl[j]) else None
 
     for i in range(1, n):
@@ -177,7 +184,7 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
             on_b.append(False)
             continue
         j, sign = i, join_sign(i)
-        while sign is None and not on_b[j - 1] and not restart[j - 1]:
+        while sign is None and not on_b[j - 1] and not restart[j - 1] and i - j < JOIN_WINDOW:
             j -= 1
             sign = join_sign(j)
         if sign is None:  # no consistent join since F left B: F goes on, exact in |G| where it can be
