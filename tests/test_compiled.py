@@ -72,11 +72,13 @@ def test_a_broken_compiler_falls_back(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("threads", ["1", "3"])
-def test_buffered_evaluation_equals_mapped_casadi(threads, monkeypatch):
+@pytest.mark.parametrize("form", ["casadi", pytest.param("compiled", marks=needs_cc)])
+def test_buffered_evaluation_equals_mapped_casadi(threads, form, monkeypatch):
     """Stage functions over many intervals, evaluated in place in chunks (on one thread or on
-    three), equal casadi's map."""
+    three; by casadi's virtual machine or as compiled C), equal casadi's map."""
     monkeypatch.setenv("HTC_PLAN_THREADS", threads)
-    fn = stage()
+    fn = stage() if form == "casadi" else spline.compiled_stage(declaration.DEFAULT_FEATURES)[0]
+    assert fn.is_a("External") == (form == "compiled")
     n = spline.Buffered.CHUNK * 4 + 7
     rng = np.random.default_rng(4)
     args = [rng.normal(size=(n, fn.nnz_in(i))) for i in range(fn.n_in() - 1)]
@@ -105,3 +107,21 @@ def test_reused_outputs_stay_valid_until_the_next_call_but_one():
         assert np.array_equal(g, w)
     reused(b, p)  # the next call but one overwrites got_a's arrays
     assert np.array_equal(got_a[1], want_b[1])
+
+
+def test_reused_outputs_leave_the_optimal_plan_as_it_was(monkeypatch, short_problem):
+    """The interior-point method keeps no stage-function result beyond the next call but one:
+    with reused outputs its plan is bitwise the plan with fresh copies."""
+    from htc_plan.optimal.planner import plan_optimal
+
+    reused = plan_optimal(short_problem)
+    fresh_buffers = spline.Buffered
+
+    class Fresh(fresh_buffers):
+        def __init__(self, fn, n, constants=None, reuse=False):
+            super().__init__(fn, n, constants, reuse=False)
+
+    monkeypatch.setattr(spline, "Buffered", Fresh)
+    fresh = plan_optimal(short_problem)
+    assert fresh.solver.iterations == reused.solver.iterations
+    assert np.array_equal(fresh.joints, reused.joints)

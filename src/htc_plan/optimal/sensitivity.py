@@ -42,7 +42,6 @@ from ..model.problem import Problem
 from ..model.variants import machine_keys, value_of, with_value
 from . import spline
 from .buffered import Buffered
-from .compiled import compiled
 from .declaration import bounds, data, declared
 from .grid import dense, rollout
 from .ipm import _Newton, dual_residual
@@ -179,8 +178,8 @@ class Predictor:
         self.problem, self.grid, self.terms = solved.problem, solved.grid, terms_of(solved.problem)
         self.d = declared(task.features)
         n = self.grid.n
-        full, trial = spline.stage_casadi(task.features)
-        self._full, self._trial = Buffered(compiled(full), n), Buffered(compiled(trial), n)
+        full, trial = spline.compiled_stage(task.features)
+        self._full, self._trial = Buffered(full, n), Buffered(trial, n)
         self.lay_idx = Layout.of(n, np.zeros((n, self.d.rows)), np.zeros((n, self.d.rows)), spline.STRUCTURE).idx
         duals = s.duals
         self.trusted = duals is not None and s.converged and bool(

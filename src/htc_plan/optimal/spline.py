@@ -94,10 +94,16 @@ def stage_functions(m: Machine, n: int, h: float, terms: Terms
     code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise. The
     machine, grid step, weights and regularisation enter as data (declaration.data), so one
     compiled library serves every problem."""
-    f, k = features(m, terms), data(m, h, terms)
-    full = compiled_as("stage_full", repr(f), lambda: stage_casadi(f)[0])
-    trial = compiled_as("stage_trial", repr(f), lambda: stage_casadi(f)[1])
+    full, trial = compiled_stage(features(m, terms))
+    k = data(m, h, terms)
     return StageFunctions(Buffered(full, n, [k], reuse=True), Buffered(trial, n, [k], reuse=True))
+
+
+def compiled_stage(f: Features) -> tuple[ca.Function, ca.Function]:
+    """stage_casadi(f)'s full and trial functions as compiled code where a C compiler is at hand,
+    loaded from the cache without declaring them where they were compiled before."""
+    return (compiled_as("stage_full", repr(f), lambda: stage_casadi(f)[0]),
+            compiled_as("stage_trial", repr(f), lambda: stage_casadi(f)[1]))
 
 
 def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX, f: Features) -> tuple[ca.SX, ca.SX]:

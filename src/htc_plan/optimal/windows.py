@@ -9,7 +9,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .bandsolve import NotPositiveDefinite, cholesky
+from .bandsolve import cholesky
 
 SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
 DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
@@ -133,7 +133,7 @@ def factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, flo
         band[-1] += delta
         try:
             return cholesky(band), delta
-        except (NotPositiveDefinite, ValueError):
+        except ValueError:  # NotPositiveDefinite, or a matrix with a NaN
             delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
     return None, delta
 
