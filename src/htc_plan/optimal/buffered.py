@@ -33,14 +33,16 @@ class Buffered:
     trailing inputs given as constants are set once for every interval.
 
     Mapped in chunks of CHUNK intervals, since building a map costs more than linearly in its
-    width; the chunks are evaluated on evaluation_threads() threads (casadi's compiled and
-    virtual-machine evaluation release the GIL). With reuse, a call returns its output arrays
-    themselves, valid until the next call but one (two sets alternate), instead of copies."""
+    width; the chunks are evaluated on `threads` threads (default evaluation_threads(); casadi's
+    compiled and virtual-machine evaluation release the GIL, but a cheap function's chunks are
+    faster on one: the threads' hand-overs of the GIL cost more than they share). With reuse, a
+    call returns its output arrays themselves, valid until the next call but one (two sets
+    alternate), instead of copies."""
 
     CHUNK = 500
 
     def __init__(self, fn: ca.Function, n: int, constants: list[np.ndarray] | None = None,
-                 reuse: bool = False) -> None:
+                 reuse: bool = False, threads: int | None = None) -> None:
         self.inputs = [np.zeros((n, fn.nnz_in(i))) for i in range(fn.n_in())]
         for dst, value in zip(self.inputs[len(self.inputs) - len(constants or []):], constants or [], strict=True):
             dst[...] = value  # the trailing inputs, the same for every interval, set once
@@ -62,7 +64,7 @@ class Buffered:
                 for i, a in enumerate(outputs):
                     buffer.set_res(i, memoryview(a[start:stop].reshape(-1)))
                 calls.append((buffer, evaluate))
-        self.threads = min(evaluation_threads(), len(self._calls[0]))
+        self.threads = min(evaluation_threads() if threads is None else threads, len(self._calls[0]))
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         for dst, src in zip(self.inputs, args, strict=False):  # the leading inputs; constants stay

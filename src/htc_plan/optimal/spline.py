@@ -96,7 +96,9 @@ def stage_functions(m: Machine, n: int, h: float, terms: Terms
     compiled library serves every problem."""
     full, trial = compiled_stage(features(m, terms))
     k = data(m, h, terms)
-    return StageFunctions(Buffered(full, n, [k], reuse=True), Buffered(trial, n, [k], reuse=True))
+    # trial (cost and rows, no derivatives) on one thread: 3.0 against 6.2 ms on two over 12,000
+    # intervals here; full on evaluation_threads(): 15.4 against 9.4 ms on two
+    return StageFunctions(Buffered(full, n, [k], reuse=True), Buffered(trial, n, [k], reuse=True, threads=1))
 
 
 def compiled_stage(f: Features) -> tuple[ca.Function, ca.Function]:
