@@ -159,3 +159,11 @@ def test_a_dip_in_g_faster_than_the_arm_stays_one_motion():
     excess = np.linalg.norm(plan.g, axis=1) - np.linalg.norm(plan.g_ref, axis=1)
     assert excess.min() > -1e-9 and 1e-5 < excess.max() < 1e-3
     assert np.abs(excess[plan.t < 1.1]).max() < 1e-9  # exact before the dip
+
+
+def test_the_plan_the_other_planners_start_from_is_the_same_motion(verification_problem):
+    """judged=False (the optimal planner's warm start, the limited planner's targets) leaves out
+    only the report that verifies the plan."""
+    judged, bare = plan_analytic(verification_problem), plan_analytic(verification_problem, judged=False)
+    assert bare.solver is None and judged.solver is not None and not judged.solver.success
+    assert np.array_equal(bare.joints, judged.joints) and np.array_equal(bare.g, judged.g)

@@ -22,11 +22,9 @@ import numpy as np
 
 import htc_plan as api
 
-from .checks.departures import departures
 from .checks.diagnose import diagnose
 from .checks.outcome import EXIT_INPUT, EXIT_LIMIT, EXIT_OK, Outcome, outcome
 from .checks.verify import Verification
-from .checks.vestibular import vestibular
 from .model.demand import Demand
 from .model.errors import ProblemError
 from .model.machine import Machine, default_machine, find_machine
@@ -37,12 +35,14 @@ from .output.costs import sensitivity_text
 from .output.files import jsonable, write_atomic, write_outputs
 from .output.progress import Progress
 from .output.report import (
+    Reading,
     compare_row,
     compare_table,
     demand_text,
     departures_text,
     findings_text,
     limit_table,
+    reading,
     solver_text,
     summary,
     tracking_table,
@@ -256,6 +256,7 @@ class Run:
 
     outcome: Outcome
     info: dict[str, object]
+    reading: Reading
 
     @property
     def plan(self) -> Plan:
@@ -286,7 +287,8 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
 
         plan = failed_plan(problem, method, exc)
     result = outcome(plan, problem.machine, findings)
-    return Run(result, summary(problem, result, time.perf_counter() - start))
+    read = reading(problem, result)
+    return Run(result, summary(problem, result, time.perf_counter() - start, read), read)
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -337,7 +339,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if args.plot:
             _write_pngs(args.out, pngs, suffix)
     if not args.quiet:
-        _print_plan(problem, out.plan, out.verification, findings, costs)
+        _print_plan(problem, out.plan, out.verification, findings, costs, out.reading)
     return out.code
 
 
@@ -400,7 +402,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             _print(compare_table(rows))
             _print(wrapped(compare_verdict(main.outcome, problem.machine)))
         else:
-            _print_plan(problem, main.plan, main.verification, findings, costs)
+            _print_plan(problem, main.plan, main.verification, findings, costs, main.reading)
         _print(f"report: {report}")
     return main.code
 
@@ -447,7 +449,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return outcomes["optimal"].code
 
 
-def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | None = None) -> None:  # noqa: ANN001
+def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | None = None,  # noqa: ANN001
+                read: Reading | None = None) -> None:
     seat = f", seat reclined {problem.seat_back_deg:g}°" if problem.seat_back_deg else ""
     _print(f"{problem.name}: method {plan.method}, {len(plan.t)} samples at {problem.rate_hz:g} Hz{seat}")
     if problem.machine.name != default_machine().name or "=" in problem.machine.name:
@@ -460,10 +463,10 @@ def _print_plan(problem: Problem, plan: Plan, v, findings, costs: list[dict] | N
     if costs is not None:
         _print(sensitivity_text(costs, binding=tuple(c.name for c in v.binding)))
     _print(tracking_table(v))
-    deps = departures(plan, v, problem.machine, findings)
-    if deps:
-        _print(departures_text(deps))
-    _print(vestibular_text(vestibular(plan, problem.vestibular)))
+    read = read or reading(problem, Outcome(plan, v, tuple(findings)))
+    if read.departures:
+        _print(departures_text(read.departures))
+    _print(vestibular_text(read.motion))
     bad = ", ".join(c.name for c in v.violated) or "none"
     binding = ", ".join(c.name for c in v.binding) or "none"
     _print(f"violated: {bad}\nbinding: {binding}")

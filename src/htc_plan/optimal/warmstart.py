@@ -82,4 +82,4 @@ def named_guess(problem: Problem, grid: Grid, name: WarmStart) -> tuple[np.ndarr
         return guess_from_states(m, grid, quasi_static(m, problem.demand.sample(grid.nodes), problem.point_m))
     if name is WarmStart.LIMITED:
         return guess_from_plan(m, grid, plan_limited(problem))
-    return guess_from_plan(m, grid, plan_analytic(problem))
+    return guess_from_plan(m, grid, plan_analytic(problem, judged=False))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import textwrap
+from dataclasses import dataclass
 
 import htc_plan
 
@@ -141,11 +142,27 @@ def demand_text(problem: Problem) -> str:
     return "\n".join(lines)
 
 
-def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, object]:
-    """The contents of summary.json (a public format: extend, never rename)."""
+@dataclass(frozen=True)
+class Reading:
+    """What the report says of a judged plan beyond its verification: where it departs from the
+    demand and why, and what the trainee's head feels (computed once for summary.json and text)."""
+
+    departures: tuple[Departure, ...]
+    motion: Vestibular
+
+
+def reading(problem: Problem, result: Outcome) -> Reading:
+    return Reading(departures(result.plan, result.verification, problem.machine, result.findings),
+                   vestibular(result.plan, problem.vestibular))
+
+
+def summary(problem: Problem, result: Outcome, run_time_s: float, read: Reading | None = None) -> dict[str, object]:
+    """The contents of summary.json (a public format: extend, never rename); read: the plan's
+    reading, if already computed."""
     from .verdict import plan_verdict  # (it formats with this module's helpers)
 
     plan, verification, findings = result.plan, result.verification, result.findings
+    read = read or reading(problem, result)
     return {
         "htc_plan_version": htc_plan.__version__,
         "problem": problem.source,
@@ -167,11 +184,11 @@ def summary(problem: Problem, result: Outcome, run_time_s: float) -> dict[str, o
             "findings": [f.as_dict() for f in findings],
         },
         "tracking": {e.axis: e.as_dict() for e in verification.tracking},
-        "deviations": [d.as_dict() for d in departures(plan, verification, problem.machine, findings)],
+        "deviations": [d.as_dict() for d in read.departures],
         "limits": [c.as_dict() for c in verification.checks],
         "violated": [c.name for c in verification.violated],
         "binding": [c.name for c in verification.binding],
-        "vestibular": vestibular(plan, problem.vestibular).as_dict(),
+        "vestibular": read.motion.as_dict(),
         "solver": plan.solver.as_dict() if plan.solver is not None else None,
         "run_time_s": run_time_s,
     }

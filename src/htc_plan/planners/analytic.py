@@ -269,8 +269,9 @@ def backward_rates(angle: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return rate, acc
 
 
-def plan_analytic(problem: Problem, hooks: Hooks | None = None) -> Plan:
-    """The paper's inverse kinematics on the problem's output grid."""
+def plan_analytic(problem: Problem, hooks: Hooks | None = None, judged: bool = True) -> Plan:
+    """The paper's inverse kinematics on the problem's output grid; judged False: without the
+    report that verifies it (for the planners that start from it and judge their own plans)."""
     start = time.perf_counter()
     m, dt = problem.machine, problem.dt
     d, g = m.arm_length_m, m.gravity_m_per_s2
@@ -288,6 +289,8 @@ def plan_analytic(problem: Problem, hooks: Hooks | None = None) -> Plan:
     theta_d, theta_dd = backward_rates(theta, dt)
     joints = np.column_stack([psi, psi_d, psi_dd, phi, phi_d, phi_dd, theta, theta_d, theta_dd])
     plan = make_plan(t, joints, g_ref, m, "analytic", None, {"arm_offset": method}, problem.point_m)
+    if not judged:
+        return plan
     return with_report(plan, m, f"marched {len(t)} samples, arm offsets by '{method}'", len(t),
                        time.perf_counter() - start)
 

@@ -251,7 +251,7 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
     """The analytic targets followed under the machine's limits with ruckig."""
     start = time.perf_counter()
     m, dt = problem.machine, problem.dt
-    target = plan_analytic(problem)
+    target = plan_analytic(problem, judged=False)
     t, g_ref = target.t, target.g_ref
     n = len(t)
     acc_lim = [m.arm.max_acceleration, m.roll.max_acceleration, m.pitch.max_acceleration]
