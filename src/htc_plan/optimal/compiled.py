@@ -46,21 +46,9 @@ def _key(cc: str, *parts: str) -> str:
 
 
 def compiled(fn: ca.Function) -> ca.Function:
-    """fn as an external function from compiled C (cached), or fn itself when that is not possible."""
-    if os.environ.get("HTC_PLAN_NO_COMPILE"):
-        return fn
-    cc = _compiler()
-    if cc is None:
-        return fn
-    name = fn.name()
-    source = _source(fn)
-    lib = cache_dir() / f"{name}-{_key(cc, source)[:20]}.so"
-    try:
-        if not lib.exists():
-            _build(cc, source, lib)
-        return ca.external(name, str(lib))
-    except (OSError, RuntimeError, subprocess.SubprocessError):
-        return fn
+    """fn as an external function from compiled C (cached, keyed by the C source casadi generates
+    for it), or fn itself when that is not possible."""
+    return compiled_as(fn.name(), _source(fn), lambda: fn)
 
 
 @cache
