@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -11,7 +12,7 @@ from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
 from htc_plan.optimal import declaration, ipm, shooting, spline, windows
 from htc_plan.optimal.grid import control_grid, rollout, stage_parameters
-from htc_plan.optimal.planner import objective, plan_optimal
+from htc_plan.optimal.planner import objective, plan_optimal, terms_of
 from htc_plan.optimal.status import SolverStatus
 from htc_plan.optimal.warmstart import initial_state
 
@@ -87,6 +88,27 @@ def test_tightening_scales_one_limit_by_name():
     assert hi2[i] == pytest.approx(hi[i] * 0.995 * 0.5)
 
 
+def test_the_compiled_newton_block_is_the_hessian_plus_the_weighted_jacobian_product():
+    """The stage function's last output is ∇²(cost + y·rows) + Jᵀ·diag(s)·J of its window (upper
+    triangle): checked against the Hessian and Jacobian of the same declaration, formed by numpy."""
+    rng = np.random.default_rng(3)
+    full, _ = spline.stage_casadi()
+    k = declaration.data(M, H, terms_of(multi_axis_problem()))
+    z = ca.SX.sym("z", spline.WINDOW)
+    p = ca.SX.sym("p", declaration.NPAR)
+    y = ca.SX.sym("y", full.nnz_in(2))
+    cost, rows = spline._stage_terms(z, p, ca.SX(ca.DM(k)), declaration.DEFAULT_FEATURES)
+    hess = ca.Function("h", [z, p, y], [ca.hessian(cost + ca.dot(y, rows), z)[0], ca.jacobian(rows, z)])
+    for _ in range(3):
+        zv, pv = rng.normal(size=spline.WINDOW), rng.normal(size=declaration.NPAR)
+        yv, sv = rng.normal(size=full.nnz_in(2)), rng.uniform(0, 5, size=full.nnz_in(2))
+        out = full(zv, pv, yv, sv, k)
+        h, j = (np.array(a) for a in hess(zv, pv, yv))
+        expected = windows.upper((h + j.T @ np.diag(sv) @ j)[None])[0]
+        assert np.allclose(np.array(out[4]).ravel(), expected, rtol=1e-12, atol=1e-9)
+        assert np.allclose(np.array(out[3]).ravel(), j.ravel(order="F"), rtol=1e-12, atol=1e-12)
+
+
 def test_banded_assembly_equals_dense():
     rng = np.random.default_rng(0)
     n, nb, w = 6, spline.NB, spline.WINDOW
@@ -96,7 +118,7 @@ def test_banded_assembly_equals_dense():
     dense = np.zeros((n_full, n_full))
     for k in range(n):
         dense[nb * k: nb * k + w, nb * k: nb * k + w] += blocks[k]
-    ab = windows.free_band(windows.banded(n_full, blocks, nb), fixed)
+    ab = windows.free_band(windows.banded(n_full, windows.upper(blocks), nb), fixed)
     free = dense[fixed:, fixed:]
     rebuilt = np.zeros_like(free)
     for r in range(w):

@@ -21,9 +21,10 @@ def functions(n, cost, rows, npar=1):
     """WindowFunctions from casadi expressions cost(z, p) and rows(z, p) (a list)."""
     z, p = ca.SX.sym("z", 3), ca.SX.sym("p", npar)
     c, d = cost(z, p), ca.vertcat(*rows(z, p))
-    y = ca.SX.sym("y", d.shape[0])
-    full = ca.Function("f", [z, p, y], [c, ca.gradient(c, z), d, ca.vec(ca.densify(ca.jacobian(d, z))),
-                                        ca.vec(ca.densify(ca.hessian(c + ca.dot(y, d), z)[0]))])
+    y, s = ca.SX.sym("y", d.shape[0]), ca.SX.sym("s", d.shape[0])
+    jac = ca.jacobian(d, z)
+    block = ca.triu(ca.densify(ca.hessian(c + ca.dot(y, d), z)[0] + ca.mtimes(jac.T, ca.mtimes(ca.diag(s), jac))))
+    full = ca.Function("f", [z, p, y, s], [c, ca.gradient(c, z), d, ca.vec(ca.densify(jac)), block.nz[:]])
     return StageFunctions(Buffered(full, n), Buffered(ca.Function("t", [z, p], [c, d]), n))
 
 
@@ -123,8 +124,8 @@ def test_without_the_line_search_the_far_start_fails(monkeypatch):
 
 
 def _large_qp(n):
-    """The QP above with its cost multiplied by 1e10: multipliers 1e10 times larger."""
-    return functions(n, lambda z, q: 1e10 * (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+    """The QP above with its cost multiplied by 1e11: multipliers 1e11 times larger."""
+    return functions(n, lambda z, q: 1e11 * (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
 
 
 def test_termination_is_scaled_by_the_multipliers():
@@ -137,7 +138,8 @@ def test_termination_is_scaled_by_the_multipliers():
 
 
 def test_with_absolute_tolerances_the_large_qp_does_not_converge(monkeypatch):
-    """An absolute dual tolerance of 1e-8 is not met in floating point at multipliers near 1e10."""
+    """An absolute dual tolerance of 1e-8 is not met in floating point at multipliers near 1e11
+    (their round-off, ~1e11 × 1e-16, is above it: the unscaled solve ends in a failed line search)."""
     monkeypatch.setattr(ipm, "_scaling", lambda lay, pt: 1.0)
     n = 6
     res = ipm.solve(_large_qp(n), np.linspace(-3, 3, n)[:, None], np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST)

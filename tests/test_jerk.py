@@ -10,6 +10,7 @@ from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
 from htc_plan.optimal import declaration, spline
+from htc_plan.optimal.declaration import integrate
 from htc_plan.optimal.grid import control_grid, dense, rollout
 from htc_plan.optimal.planner import plan_optimal
 
@@ -55,6 +56,22 @@ def test_exact_integration_of_the_chains():
     for k in (1, 17, n):
         sol = solve_ivp(rhs, (0, k * h), x0, rtol=1e-12, atol=1e-12, max_step=h / 20)
         assert np.allclose(sol.y[:, -1], x[k], atol=1e-8)
+
+
+def test_the_rollout_is_one_interval_stepped_after_another():
+    """The vectorised rollout (running sums of each level's increments) equals stepping
+    declaration.integrate node by node, over a long grid, up to round-off."""
+    rng = np.random.default_rng(6)
+    h, n = 0.05, 12_000
+    x0 = np.array([1.5, 0.2, 0.3, -0.1, 0.5, -0.2, 0.3, -1.0])
+    u = rng.normal(size=(n, 3)) * np.array([1.0, 4.0, 4.0])
+    stepped = [x0]
+    for k in range(n):
+        stepped.append(np.array(integrate(stepped[-1], u[k], h)))
+    stepped = np.array(stepped)
+    x = rollout(x0, u, h)
+    assert np.allclose(x, stepped, rtol=1e-9, atol=1e-9 * np.abs(stepped).max(axis=0))
+    assert np.array_equal(x[0], x0)
 
 
 def test_a_plan_is_continuous_and_its_columns_agree():

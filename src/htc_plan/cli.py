@@ -512,5 +512,24 @@ def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good:
     return suffix
 
 
+STUDY_VERBS = ("batch", "envelope")  # their dask clusters' own exit handlers run: these end as usual
+
+
+def run() -> None:
+    """The htc-plan command: main's exit code. A verb that plans in this process ends without the
+    interpreter's tear-down once its output is flushed (freeing every module and array costs
+    ~35 ms after the work is done; every file is closed by then)."""
+    argv = sys.argv[1:]
+    code = main(argv)
+    if argv[:1] and argv[0] in STUDY_VERBS:
+        sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, OSError, ValueError):  # a closed pipe: nothing more to say there
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

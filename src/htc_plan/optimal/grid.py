@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.problem import Problem
-from .declaration import NX, PITCH, ROLL, integrate
+from .declaration import NX, PITCH, ROLL
 
 
 @dataclass(frozen=True)
@@ -37,11 +37,20 @@ def stage_parameters(problem: Problem, grid: Grid) -> np.ndarray:
 
 
 def rollout(x0: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-    """Node states from x0 under piecewise-constant controls, integrated exactly."""
+    """Node states from x0 under piecewise-constant controls, integrated exactly: declaration.
+    integrate's polynomials summed along the grid (each level the running sum of its increments,
+    from the level below), equal to stepping integrate node by node up to round-off."""
     x = np.empty((len(u) + 1, NX))
-    x[0] = x0
-    for k in range(len(u)):
-        x[k + 1] = integrate(x[k], u[k], h)
+
+    def running(start: float, steps: np.ndarray) -> np.ndarray:
+        return np.cumsum(np.concatenate([[start], steps]))
+
+    x[:, 1] = running(x0[1], h * u[:, 0])
+    x[:, 0] = running(x0[0], h * x[:-1, 1] + h * h / 2 * u[:, 0])
+    for i, (p, r, a) in ((1, ROLL), (2, PITCH)):
+        x[:, a] = running(x0[a], h * u[:, i])
+        x[:, r] = running(x0[r], h * x[:-1, a] + h * h / 2 * u[:, i])
+        x[:, p] = running(x0[p], h * x[:-1, r] + h * h / 2 * x[:-1, a] + h**3 / 6 * u[:, i])
     return x
 
 

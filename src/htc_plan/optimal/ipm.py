@@ -97,20 +97,20 @@ class _Newton:
         """residuals: the violations r_l, r_u (lay.violation) and the dual residual at pt."""
         self.lay, self.ev, self.pt, self.chol = lay, ev, pt, chol
         self.r_l, self.r_u, self.r_d = residuals
+        self.inv_l, self.inv_u = lay.has_l / pt.s_l, lay.has_u / pt.s_u  # 1/s on the sides with a bound, else 0
 
     def step(self, rc_l: np.ndarray, rc_u: np.ndarray) -> Point:
         """The step for complementarity residuals rc (s·λ − target) on each side."""
         lay, ev, pt = self.lay, self.ev, self.pt
-        q = (np.where(lay.has_l, -(rc_l + pt.lam_l * self.r_l) / pt.s_l, 0.0)
-             + np.where(lay.has_u, (rc_u + pt.lam_u * self.r_u) / pt.s_u, 0.0))
+        q = (rc_u + pt.lam_u * self.r_u) * self.inv_u - (rc_l + pt.lam_l * self.r_l) * self.inv_l
         rhs = -self.r_d + lay.scatter(np.einsum("kri,kr->ki", ev.jac, q))[lay.n_fixed:]
         dy = np.zeros(lay.n_full)
         dy[lay.n_fixed:] = banded_solve(self.chol, rhs)
         jdy = np.einsum("kri,ki->kr", ev.jac, dy[lay.idx])
         ds_l = np.where(lay.has_l, self.r_l + jdy, 0.0)
         ds_u = np.where(lay.has_u, self.r_u - jdy, 0.0)
-        dl_l = np.where(lay.has_l, -(rc_l + pt.lam_l * ds_l) / pt.s_l, 0.0)
-        dl_u = np.where(lay.has_u, -(rc_u + pt.lam_u * ds_u) / pt.s_u, 0.0)
+        dl_l = -(rc_l + pt.lam_l * ds_l) * self.inv_l
+        dl_u = -(rc_u + pt.lam_u * ds_u) * self.inv_u
         return Point(dy, ds_l, ds_u, dl_l, dl_u)
 
     def max_steps(self, st: Point, tau: float) -> tuple[float, float]:
@@ -126,8 +126,27 @@ def dual_residual(lay: Layout, ev: Evaluation, pt: Point) -> np.ndarray:
     return lay.scatter(ev.grad - np.einsum("kri,kr->ki", ev.jac, pt.lam_l - pt.lam_u))[lay.n_fixed:]
 
 
-def _complementarity(lay: Layout, pt: Point) -> np.ndarray:
-    return np.concatenate([(pt.s_l * pt.lam_l)[lay.has_l], (pt.s_u * pt.lam_u)[lay.has_u]])
+@dataclass(frozen=True)
+class _Complementarity:
+    """The products s·λ of the bounds that exist (a side without a bound has λ = 0, product 0)."""
+
+    mean: float
+    largest: float
+
+    @staticmethod
+    def at(lay: Layout, pt: Point) -> _Complementarity:
+        if not lay.bounds:
+            return _Complementarity(0.0, 0.0)
+        p_l, p_u = pt.s_l * pt.lam_l, pt.s_u * pt.lam_u
+        return _Complementarity(float(p_l.sum() + p_u.sum()) / lay.bounds, float(max(p_l.max(), p_u.max())))
+
+    @staticmethod
+    def off(lay: Layout, pt: Point, mu: float) -> float:
+        """The largest |s·λ − μ| over the bounds that exist."""
+        def side(has: np.ndarray, s: np.ndarray, lam: np.ndarray) -> float:
+            return float(np.where(has, np.abs(s * lam - mu), 0.0).max())
+
+        return max(side(lay.has_l, pt.s_l, pt.lam_l), side(lay.has_u, pt.s_u, pt.lam_u)) if lay.bounds else 0.0
 
 
 def _safeguarded(lay: Layout, pt: Point, mu: float) -> Point:
@@ -139,8 +158,14 @@ def _safeguarded(lay: Layout, pt: Point, mu: float) -> Point:
 
 
 def _barrier(lay: Layout, f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float) -> float:
-    """The barrier objective f − μ·Σ log s over the bounds that exist."""
-    return f - mu * float(np.log(s_l[lay.has_l]).sum() + np.log(s_u[lay.has_u]).sum())
+    """The barrier objective f − μ·Σ log s over the bounds that exist (s = 1, log s = 0, on a side
+    without a bound: Point's invariant)."""
+    return f - mu * float(np.log(s_l).sum() + np.log(s_u).sum())
+
+
+def _absolute(r_l: np.ndarray, r_u: np.ndarray) -> float:
+    """‖r‖₁ of both sides' residuals."""
+    return float(np.abs(r_l).sum() + np.abs(r_u).sum())
 
 
 class _Filter:
@@ -159,11 +184,11 @@ class _Filter:
         """The accepted primal step length along st from at most alpha, or None."""
         pt = nt.pt
         phi0 = _barrier(lay, nt.ev.f, pt.s_l, pt.s_u, mu)
-        theta0 = float(np.abs(nt.r_l).sum() + np.abs(nt.r_u).sum())
+        theta0 = _absolute(nt.r_l, nt.r_u)
         if self.theta_max is None:
             self.theta_max = 1e4 * max(1.0, theta0)
         slope = float(np.dot(lay.scatter(nt.ev.grad), st.y)) - mu * float(
-            (st.s_l[lay.has_l] / pt.s_l[lay.has_l]).sum() + (st.s_u[lay.has_u] / pt.s_u[lay.has_u]).sum())
+            (st.s_l * nt.inv_l).sum() + (st.s_u * nt.inv_u).sum())
         for _ in range(MAX_BACKTRACKS):
             s_l, s_u = pt.s_l + alpha * st.s_l, pt.s_u + alpha * st.s_u
             try:
@@ -173,8 +198,7 @@ class _Filter:
                 continue
             f = float(cost.sum())
             phi = _barrier(lay, f, s_l, s_u, mu)
-            r_l, r_u = lay.violation(d, s_l, s_u)
-            theta = float(np.abs(r_l).sum() + np.abs(r_u).sum())
+            theta = _absolute(*lay.violation(d, s_l, s_u))
             if (math.isfinite(phi) and math.isfinite(theta) and theta <= self.theta_max
                     and all(theta < th or f < fh for th, fh in self.entries)):
                 f_type = slope < 0 and (theta0 == 0 or math.log(alpha) + 2.3 * math.log(-slope)
@@ -188,7 +212,7 @@ class _Filter:
         return None
 
 
-def _predictor_corrector(nt: _Newton, m: int, mu: float, tol: float, infeasible: bool
+def _predictor_corrector(nt: _Newton, mu: float, tol: float, infeasible: bool
                          ) -> tuple[Point, float, float, float]:
     """Mehrotra's step: the affine-scaling predictor sets the centring of the corrector (at least
     SIGMA_INFEASIBLE while the constraints are violated, so slacks do not reach their bounds
@@ -198,7 +222,7 @@ def _predictor_corrector(nt: _Newton, m: int, mu: float, tol: float, infeasible:
     sl, su = pt.s_l * pt.lam_l, pt.s_u * pt.lam_u
     aff = nt.step(sl, su)
     ap, ad = nt.max_steps(aff, 1.0)
-    mu_aff = float(_complementarity(lay, pt.moved(aff, ap, ad)).sum()) / max(m, 1)
+    mu_aff = _Complementarity.at(lay, pt.moved(aff, ap, ad)).mean
     sigma = max(min(1.0, (mu_aff / mu) ** 3) if mu > 0 else 0.0, SIGMA_INFEASIBLE if infeasible else 0.0)
     target = max(sigma * mu, tol / 10)
     st = nt.step(sl + aff.s_l * aff.lam_l - target, su + aff.s_u * aff.lam_u - target)
@@ -208,9 +232,7 @@ def _predictor_corrector(nt: _Newton, m: int, mu: float, tol: float, infeasible:
 
 def _scaling(lay: Layout, pt: Point) -> float:
     """IPOPT's s_d (= s_c here, every multiplier belongs to a bound): 1, or the mean multiplier / S_MAX."""
-    count = int(lay.has_l.sum() + lay.has_u.sum())
-    total = float(np.abs(pt.lam_l).sum() + np.abs(pt.lam_u).sum())
-    return max(S_MAX, total / max(count, 1)) / S_MAX
+    return max(S_MAX, _absolute(pt.lam_l, pt.lam_u) / max(lay.bounds, 1)) / S_MAX
 
 
 def _monotone_mu(mu: float, p_inf: float, d_inf: float) -> float:
@@ -248,11 +270,11 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         f = ev.f
         r_l, r_u = lay.violation(ev.d, pt.s_l, pt.s_u)
         r_d = dual_residual(lay, ev, pt)
-        comp = _complementarity(lay, pt)
-        mu = float(comp.mean()) if comp.size else 0.0
+        comp = _Complementarity.at(lay, pt)
+        mu = comp.mean
         p_inf = float(max(np.abs(r_l).max(initial=0.0), np.abs(r_u).max(initial=0.0)))
         d_inf = float(np.abs(r_d).max(initial=0.0))
-        c_inf = float(comp.max()) if comp.size else 0.0
+        c_inf = comp.largest
         if not all(map(math.isfinite, (f, p_inf, d_inf, c_inf))):
             status = SolverStatus.INVALID_NUMBER
             break
@@ -276,14 +298,12 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
             monotone, mu_fixed = True, _monotone_mu(mu, p_inf, d_inf / scale)
             filt = _Filter()
         if monotone:
-            barrier_error = max(p_inf, d_inf / scale, float(np.abs(comp - mu_fixed).max(initial=0.0)) / scale)
+            barrier_error = max(p_inf, d_inf / scale, _Complementarity.off(lay, pt, mu_fixed) / scale)
             while barrier_error <= KAPPA_EPS * mu_fixed and mu_fixed > tol / 10:  # next barrier subproblem
                 mu_fixed = max(tol / 10, min(KAPPA_MU * mu_fixed, mu_fixed**THETA_MU))
-                barrier_error = max(p_inf, d_inf / scale, float(np.abs(comp - mu_fixed).max(initial=0.0)) / scale)
+                barrier_error = max(p_inf, d_inf / scale, _Complementarity.off(lay, pt, mu_fixed) / scale)
                 filt = _Filter()
-        sig = np.where(lay.has_l, pt.lam_l / pt.s_l, 0.0) + np.where(lay.has_u, pt.lam_u / pt.s_u, 0.0)
-        blocks = ev.hess + np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * sig[:, :, None])
-        ab = free_band(banded(lay.n_full, blocks, lay.block), lay.n_fixed)
+        ab = free_band(banded(lay.n_full, ev.upper, lay.block), lay.n_fixed)
         chol, delta = factorise(ab, delta)
         if chol is None:
             status = SolverStatus.REGULARISATION_FAILED
@@ -294,7 +314,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
             target = mu_fixed
             ap, ad = nt.max_steps(st, max(TAU_MIN, 1.0 - mu_fixed))
         else:
-            st, target, ap, ad = _predictor_corrector(nt, comp.size, mu, tol, p_inf > INFEASIBLE)
+            st, target, ap, ad = _predictor_corrector(nt, mu, tol, p_inf > INFEASIBLE)
         ap = min(ap, STEP_MAX / max(float(np.abs(st.y).max(initial=0.0)), 1e-300))  # no step longer than STEP_MAX
         alpha = filt.search(fns, lay, par, nt, st, ap, target)
         if alpha is None:

@@ -159,8 +159,8 @@ class _Functions:
     trial_all: Buffered
     k: np.ndarray
 
-    def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray) -> list[np.ndarray]:
-        return self.full_all(z, p, y, self.k)
+    def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray, s: np.ndarray) -> list[np.ndarray]:
+        return self.full_all(z, p, y, s, self.k)
 
     def trial(self, z: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
         return self.trial_all(z, p, self.k)
@@ -233,9 +233,7 @@ class Predictor:
                    np.where(lay.has_u, self.lam_high / ratio, 0.0))
         ev = Evaluation(self.functions(m), lay, solved.task.par, pt)
         r_l, r_u = lay.violation(ev.d, pt.s_l, pt.s_u)
-        sig = np.where(lay.has_l, pt.lam_l / pt.s_l, 0.0) + np.where(lay.has_u, pt.lam_u / pt.s_u, 0.0)
-        blocks = ev.hess + np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * sig[:, :, None])
-        chol, _ = factorise(free_band(banded(lay.n_full, blocks, lay.block), lay.n_fixed), 0.0)
+        chol, _ = factorise(free_band(banded(lay.n_full, ev.upper, lay.block), lay.n_fixed), 0.0)
         if chol is None:
             raise FloatingPointError("the sensitivity system could not be factorised")
         newton = _Newton(lay, ev, pt, chol, (r_l, r_u, dual_residual(lay, ev, pt)))

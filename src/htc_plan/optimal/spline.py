@@ -79,10 +79,8 @@ def _window_states(zc: ca.SX, h: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
 
 @dataclass(frozen=True)
 class StageFunctions:
-    """Evaluators over N intervals of windows Z (N×9, scaled) and parameters P (N×8):
-
-    full(Z, P, Y) -> cost (N×1), grad (N×9), d (N×16), jac (N×144, each row a column-major 16×9),
-    hess (N×81) of cost + Σ Y·d;  trial(Z, P) -> cost, d."""
+    """Evaluators over N intervals of windows Z (N×12, scaled) and parameters P (N×NPAR), as
+    windows.WindowFunctions: full(Z, P, Y, S) -> cost, grad, d, jac, upper; trial(Z, P) -> cost, d."""
 
     full: Buffered
     trial: Buffered
@@ -119,16 +117,21 @@ def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX, f: Features) -> tuple[ca.SX, ca.S
 
 @lru_cache(maxsize=8)
 def stage_casadi(f: Features = DEFAULT_FEATURES) -> tuple[ca.Function, ca.Function]:
-    """full(z, p, y, k) and trial(z, p, k) of one interval as casadi SX functions, k = declaration.data()."""
+    """full(z, p, y, s, k) and trial(z, p, k) of one interval as casadi SX functions, k =
+    declaration.data(); full's last output is the upper triangle (windows.upper_pairs' order) of
+    its block of the condensed Newton matrix ∇²(cost + y·rows) + Jᵀ·diag(s)·J, formed here in
+    the compiled code with the Jacobian's sparsity, not by numpy over dense blocks."""
     k = ca.SX.sym("k", NDATA)
     z = ca.SX.sym("z", WINDOW)
     p = ca.SX.sym("p", NPAR)
     cost, rows = _stage_terms(z, p, k, f)
     y = ca.SX.sym("y", rows.shape[0])
+    s = ca.SX.sym("s", rows.shape[0])
     jac = ca.jacobian(rows, z)
     hess = ca.hessian(cost + ca.dot(y, rows), z)[0]
-    full = ca.Function("stage_full", [z, p, y, k], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
-                                                    ca.vec(ca.densify(hess))])
+    block = ca.triu(ca.densify(hess + ca.mtimes(jac.T, ca.mtimes(ca.diag(s), jac))))
+    full = ca.Function("stage_full", [z, p, y, s, k], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
+                                                       block.nz[:]])
     trial = ca.Function("stage_trial", [z, p, k], [cost, rows])
     return full, trial
 

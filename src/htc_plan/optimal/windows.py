@@ -4,6 +4,7 @@ multipliers, one evaluation of the stage functions, and the banded Newton matrix
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -31,13 +32,27 @@ class Structure:
 
 class WindowFunctions(Protocol):
     """Evaluators over N windows Z (N, window) and parameters P (N, npar), numpy in and out:
-    full(Z, P, Y) -> cost (N, 1), grad (N, window), d (N, rows), jac (N, rows·window, each a
-    column-major rows × window block), hess (N, window²) of cost + Σ Y·d; trial(Z, P) -> cost, d.
-    Either may raise FloatingPointError."""
+    full(Z, P, Y, S) -> cost (N, 1), grad (N, window), d (N, rows), jac (N, rows·window, each a
+    column-major rows × window block), upper (N, window·(window+1)/2: the upper triangle, column
+    by column as `upper_pairs`, of the window's block of the condensed Newton matrix
+    ∇²(cost + Σ Y·d) + Jᵀ·diag(S)·J); trial(Z, P) -> cost, d. Either may raise FloatingPointError."""
 
-    def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray) -> list[np.ndarray]: ...
+    def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray, s: np.ndarray) -> list[np.ndarray]: ...
 
     def trial(self, z: np.ndarray, p: np.ndarray) -> list[np.ndarray]: ...
+
+
+def upper_pairs(window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns (a <= b) of a window block's upper triangle, column by column: the order
+    of the `upper` output (casadi's nonzeros of a dense upper triangle)."""
+    a, b = zip(*[(a, b) for b in range(window) for a in range(b + 1)], strict=True)
+    return np.array(a), np.array(b)
+
+
+def upper(blocks: np.ndarray) -> np.ndarray:
+    """The upper triangles (N, window·(window+1)/2) of window blocks (N, window, window)."""
+    a, b = upper_pairs(blocks.shape[1])
+    return blocks[:, a, b]
 
 
 @dataclass(frozen=True)
@@ -52,6 +67,7 @@ class Layout:
     has_u: np.ndarray
     lo: np.ndarray  # bounds with 0 where there is none
     hi: np.ndarray
+    bounds: int  # the bounds that exist, on both sides
 
     @staticmethod
     def of(n: int, lo: np.ndarray, hi: np.ndarray, st: Structure) -> Layout:
@@ -60,7 +76,8 @@ class Layout:
         lo = np.where(has_l, lo - BOUND_RELAX * np.maximum(1.0, np.abs(lo)), 0.0)
         hi = np.where(has_u, hi + BOUND_RELAX * np.maximum(1.0, np.abs(hi)), 0.0)
         idx = st.block * np.arange(n)[:, None] + np.arange(st.window)[None, :]
-        return Layout(idx, st.block * (n - 1) + st.window, st.fixed, st.block, has_l, has_u, lo, hi)
+        return Layout(idx, st.block * (n - 1) + st.window, st.fixed, st.block, has_l, has_u, lo, hi,
+                      int(has_l.sum() + has_u.sum()))
 
     @property
     def window(self) -> int:
@@ -90,29 +107,31 @@ class Point:
     def moved(self, step: Point, alpha: float, beta: float) -> Point:
         """Primal parts moved by alpha, multipliers by beta along step."""
         return Point(self.y + alpha * step.y, self.s_l + alpha * step.s_l, self.s_u + alpha * step.s_u,
-                      self.lam_l + beta * step.lam_l, self.lam_u + beta * step.lam_u)
+                     self.lam_l + beta * step.lam_l, self.lam_u + beta * step.lam_u)
 
 
 class Evaluation:
-    """Values and derivatives at one point, in per-window arrays."""
+    """Values and derivatives at one point, in per-window arrays: f, grad, d, jac (N, rows,
+    window) and the upper triangles of the condensed Newton blocks (N, window·(window+1)/2) with
+    the point's own weights Σ = λ_l/s_l + λ_u/s_u (0 on a side without a bound, whose λ is 0)."""
 
     def __init__(self, fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point) -> None:
-        cost, self.grad, self.d, jac, hess = fns.full(pt.y[lay.idx], par, pt.lam_u - pt.lam_l)
+        sig = pt.lam_l / pt.s_l + pt.lam_u / pt.s_u
+        cost, self.grad, self.d, jac, self.upper = fns.full(pt.y[lay.idx], par, pt.lam_u - pt.lam_l, sig)
         n, rows = self.d.shape
-        w = lay.window
         self.f = float(cost.sum())
-        self.jac = jac.reshape(n, w, rows).transpose(0, 2, 1)  # (N, rows, window)
-        self.hess = hess.reshape(n, w, w)  # of f − Σ (λ_l − λ_u)·d
+        self.jac = jac.reshape(n, lay.window, rows).transpose(0, 2, 1)  # (N, rows, window)
 
 
-def banded(n_full: int, blocks: np.ndarray, block: int) -> np.ndarray:
-    """Upper banded storage (window, n_full) of Σ_k window blocks (N, window, window) at stride block."""
-    n, w = blocks.shape[0], blocks.shape[1]
+def banded(n_full: int, upper_blocks: np.ndarray, block: int) -> np.ndarray:
+    """Upper banded storage (window, n_full) of Σ_k window blocks, given by their upper triangles
+    (N, window·(window+1)/2, as `upper`), at stride block."""
+    n = upper_blocks.shape[0]
+    w = int(round((math.sqrt(8 * upper_blocks.shape[1] + 1) - 1) / 2))
     u = w - 1
     ab = np.zeros((w, n_full))
-    for a in range(w):
-        for b in range(a, w):
-            ab[u + a - b, b: b + block * n: block] += blocks[:, a, b]
+    for i, (a, b) in enumerate(zip(*upper_pairs(w), strict=True)):
+        ab[u + a - b, b: b + block * n: block] += upper_blocks[:, i]
     return ab
 
 
