@@ -21,6 +21,16 @@ def run(*args):
     return subprocess.run([sys.executable, "-m", "htc_plan.cli", *args], capture_output=True, text=True)
 
 
+def test_the_command_prints_everything_before_it_ends(tmp_path, capsys):
+    """The console entry ends without the interpreter's tear-down: only after flushing its output
+    (the same lines as main's, in a pipe, where stdout is block-buffered) and with main's code."""
+    code = main(["plan", VERIFICATION, "--out", str(tmp_path / "a")])
+    lines = capsys.readouterr().out.splitlines()
+    res = run("plan", VERIFICATION, "--out", str(tmp_path / "b"))
+    assert res.returncode == code == 0
+    assert len(res.stdout.splitlines()) == len(lines) and res.stdout.splitlines()[-1] == lines[-1]
+
+
 def test_check_verification_profile(capsys):
     assert main(["check", VERIFICATION]) == 0
     out = capsys.readouterr().out

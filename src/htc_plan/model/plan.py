@@ -72,9 +72,14 @@ class Plan:
 
     def to_csv_bytes(self, extra: dict[str, np.ndarray] | None = None) -> bytes:
         """As to_csv_text, encoded (ASCII): what plan.csv holds."""
+        return b"".join(self.csv_parts(extra))
+
+    def csv_parts(self, extra: dict[str, np.ndarray] | None = None) -> tuple[bytes, bytes]:
+        """The header line and the rows of to_csv_bytes, apart: a large plan is written without
+        joining them (a copy of the whole file)."""
         extra = extra or {}
-        table = np.column_stack([self.table(), *extra.values()]) if extra else self.table()
-        return (",".join([*CSV_COLUMNS, *extra]) + "\n").encode("ascii") + csv_rows(table)
+        table = np.column_stack([self.t, self.joints, self.g, self.g_ref, *extra.values()])
+        return (",".join([*CSV_COLUMNS, *extra]) + "\n").encode("ascii"), csv_rows(table)
 
 
 def csv_rows(table: np.ndarray) -> bytes:

@@ -23,12 +23,15 @@ def jsonable(x: object) -> object:
     return x
 
 
-def write_atomic(path: Path, data: str | bytes) -> None:
-    """Write text or bytes to a temporary file beside path, then rename it over path."""
+def write_atomic(path: Path, data: str | bytes | tuple[bytes, ...]) -> None:
+    """Write text, bytes or a sequence of byte parts (one after another) to a temporary file beside
+    path, then rename it over path."""
+    parts = (data.encode("utf-8"),) if isinstance(data, str) else (data,) if isinstance(data, bytes) else data
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+            for part in parts:
+                f.write(part)
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)  # as an ordinary new file, not mkstemp's 0600
@@ -54,7 +57,7 @@ def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: 
             suffix = ".failed"
     text = json.dumps(jsonable(info), indent=2, allow_nan=False)
     extra = extra_columns(plan, machine) if machine is not None else None
-    write_atomic(out / f"plan{suffix}.csv", plan.to_csv_bytes(extra))
+    write_atomic(out / f"plan{suffix}.csv", plan.csv_parts(extra))
     write_atomic(out / f"summary{suffix}.json", text + "\n")
     if not suffix:  # a plan written in place: an earlier failed one beside it is stale now
         for stale in [out / "plan.failed.csv", out / "summary.failed.json", out / "report.failed.html",
