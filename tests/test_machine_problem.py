@@ -134,3 +134,15 @@ def test_bad_problem(tmp_path, old, new, key, rule):
     with pytest.raises(ProblemError) as exc:
         load_problem(path)
     assert exc.value.key == key and rule in exc.value.rule
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_demand_knots_are_np_uniques(seed):
+    """demand._distinct (sorted distinct times, without np.unique's import of numpy.ma) is
+    np.unique on the knot times of segment demands: repeated step times and ties included."""
+    from htc_plan.model.demand import _distinct
+
+    rng = np.random.default_rng(seed)
+    t = np.round(rng.uniform(0, 50, 200), 1)
+    assert np.array_equal(_distinct(t), np.unique(t))
+    assert np.array_equal(_distinct(np.array([3.0])), np.array([3.0]))

@@ -11,7 +11,7 @@ import pytest
 from htc_plan.model.plan import csv_rows
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-HEAVY = ("matplotlib", "casadi", "scipy.special", "scipy.linalg")
+HEAVY = ("matplotlib", "casadi", "scipy.special", "scipy.linalg", "numpy.ma")  # numpy.ma: np.unique imports it
 
 
 def imported_after(code: str) -> set[str]:

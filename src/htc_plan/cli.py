@@ -518,10 +518,12 @@ STUDY_VERBS = ("batch", "envelope")  # their dask clusters' own exit handlers ru
 def run() -> None:
     """The htc-plan command: main's exit code. A verb that plans in this process ends without the
     interpreter's tear-down once its output is flushed (freeing every module and array costs
-    ~35 ms after the work is done; every file is closed by then)."""
+    ~35 ms after the work is done; every file is closed by then), unless a profiler, a tracer or
+    coverage is watching (they write their data at exit)."""
     argv = sys.argv[1:]
     code = main(argv)
-    if argv[:1] and argv[0] in STUDY_VERBS:
+    observed = sys.gettrace() is not None or sys.getprofile() is not None or "coverage" in sys.modules
+    if (argv[:1] and argv[0] in STUDY_VERBS) or observed:  # a profiler or coverage writes its data at exit
         sys.exit(code)
     for stream in (sys.stdout, sys.stderr):
         try:

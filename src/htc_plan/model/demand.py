@@ -93,6 +93,13 @@ def axis_knots(file: str, key: str, start: float, segments: list[Segment]) -> tu
     return t, v
 
 
+def _distinct(t: np.ndarray) -> np.ndarray:
+    """The sorted distinct values of t (finite): np.unique's, without its import of numpy.ma (~8 ms
+    of every command's start)."""
+    t = np.sort(t)
+    return t[np.concatenate([[True], t[1:] != t[:-1]])]
+
+
 def demand_from_segments(
     file: str, start: tuple[float, float, float], axes: dict[str, list[Segment]]
 ) -> Demand:
@@ -103,7 +110,7 @@ def demand_from_segments(
         raise ProblemError(file, "demand", "", "has zero duration: give at least one segment with hold_s > 0")
     if end > MAX_DURATION_S:
         raise ProblemError(file, "demand", f"{end:g} s", f"must last at most {MAX_DURATION_S:g} s")
-    t = np.unique(np.concatenate([np.asarray(k[0]) for k in knots] + [np.array([end])]))
+    t = _distinct(np.concatenate([np.asarray(k[0]) for k in knots] + [np.array([end])]))
     g = np.column_stack([np.interp(t, k[0], k[1]) for k in knots])
     return Demand(t, g, file)
 

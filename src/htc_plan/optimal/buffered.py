@@ -32,11 +32,12 @@ class Buffered:
     conversions): inputs and outputs are (N, size) arrays, row k holding interval k's values;
     trailing inputs given as constants are set once for every interval.
 
-    Mapped in chunks of CHUNK intervals, since building a map costs more than linearly in its
-    width; the chunks are evaluated on `threads` threads (default evaluation_threads(); casadi's
-    compiled and virtual-machine evaluation release the GIL, but a cheap function's chunks are
-    faster on one: the threads' hand-overs of the GIL cost more than they share). With reuse, a
-    call returns its output arrays themselves, valid until the next call but one (two sets
+    Mapped in chunks of at most CHUNK intervals, since building a map costs more than linearly in
+    its width, as many of equal width for each thread; the chunks are evaluated on `threads`
+    threads (default evaluation_threads(); casadi's compiled and virtual-machine evaluation
+    release the GIL, but a cheap function's chunks are faster on one: the threads' hand-overs of
+    the GIL cost more than they share). With reuse, a call returns its output arrays themselves,
+    valid until the next call but one (two sets
     alternate), instead of copies."""
 
     CHUNK = 500
@@ -52,8 +53,12 @@ class Buffered:
         self._turn = 0
         maps: dict[int, ca.Function] = {}
         self._calls: list[list[tuple]] = [[] for _ in range(sets)]
-        for start in range(0, n, self.CHUNK):
-            stop = min(n, start + self.CHUNK)
+        wanted = evaluation_threads() if threads is None else threads
+        count = -(-n // self.CHUNK)
+        count = -(-count // wanted) * wanted  # as many chunks for each thread
+        width = -(-n // count)  # of equal width (1,200 intervals on two threads: 4 of 300, not 500, 500, 200)
+        for start in range(0, n, width):
+            stop = min(n, start + width)
             width = stop - start
             if width not in maps:
                 maps[width] = fn.map(width)
@@ -64,7 +69,7 @@ class Buffered:
                 for i, a in enumerate(outputs):
                     buffer.set_res(i, memoryview(a[start:stop].reshape(-1)))
                 calls.append((buffer, evaluate))
-        self.threads = min(evaluation_threads() if threads is None else threads, len(self._calls[0]))
+        self.threads = min(wanted, len(self._calls[0]))
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         for dst, src in zip(self.inputs, args, strict=False):  # the leading inputs; constants stay
