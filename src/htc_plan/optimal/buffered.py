@@ -37,8 +37,7 @@ class Buffered:
     threads (default evaluation_threads(); casadi's compiled and virtual-machine evaluation
     release the GIL, but a cheap function's chunks are faster on one: the threads' hand-overs of
     the GIL cost more than they share). With reuse, a call returns its output arrays themselves,
-    valid until the next call but one (two sets
-    alternate), instead of copies."""
+    valid until the next call but one (two sets alternate), instead of copies."""
 
     CHUNK = 500
 
