@@ -200,7 +200,7 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     chosen = kept or best
     settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": str(s.solver),
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
-    plan = make_plan(t_out, chosen.plan.joints, run.g_ref, m, "optimal", report, settings, problem.point_m)
+    plan = replace(chosen.plan, solver=report, settings=settings)  # its G is the forward kinematics already
     if hooks.on_result is not None:
         hooks.on_result(Solved(problem, grid, task, chosen.sol, dict(factors), plan))
     return plan
