@@ -247,3 +247,11 @@ def test_a_locked_joint_is_planned(tmp_path):
     assert plan.solver.success and plan.solver.extra["fallbacks_to_ipopt"] == []
     assert verify(plan, p.machine).ok
     assert np.ptp(plan.column("theta")) < 1e-9
+
+
+def test_the_default_declaration_is_declared_once():
+    """declared() and declared(DEFAULT_FEATURES) are one declaration (declaring costs ~6 ms of
+    every optimal plan; an lru_cache alone keys a call without arguments apart)."""
+    assert declaration.declared() is declaration.declared(declaration.DEFAULT_FEATURES)
+    assert declaration.declared(declaration.Features(cabin_limits=True)) is declaration.declared(
+        declaration.Features(cabin_limits=True))

@@ -48,7 +48,8 @@ class Buffered:
             dst[...] = value  # the trailing inputs, the same for every interval, set once
         self.reuse = reuse
         sets = 2 if reuse else 1
-        self._outputs = [[np.empty((n, fn.nnz_out(i))) for i in range(fn.n_out())] for _ in range(sets)]  # every entry written
+        # empty: every entry is written by each call (zeroed pages would cost their first write twice)
+        self._outputs = [[np.empty((n, fn.nnz_out(i))) for i in range(fn.n_out())] for _ in range(sets)]
         self._turn = 0
         maps: dict[int, ca.Function] = {}
         self._calls: list[list[tuple]] = [[] for _ in range(sets)]

@@ -310,8 +310,14 @@ class Declared:
         return len(self.row_names)
 
 
-@lru_cache(maxsize=8)
 def declared(f: Features = DEFAULT_FEATURES) -> Declared:
+    """The declaration of features f, declared once (declared() and declared(f) share it: an
+    lru_cache alone keys the two calls apart, and declaring costs ~6 ms)."""
+    return _declared(f)
+
+
+@lru_cache(maxsize=8)
+def _declared(f: Features) -> Declared:
     k = ca.SX.sym("k", NDATA)
     x0, x1, u, p = ca.SX.sym("x0", NX), ca.SX.sym("x1", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NPAR)
     s = stage(x0, u, x1, p, unpack(k), f)
