@@ -125,3 +125,17 @@ def test_reused_outputs_leave_the_optimal_plan_as_it_was(monkeypatch, short_prob
     fresh = plan_optimal(short_problem)
     assert fresh.solver.iterations == reused.solver.iterations
     assert np.array_equal(fresh.joints, reused.joints)
+
+
+def test_blas_is_held_to_one_thread_during_a_solve_and_restored_after():
+    """The banded solver's BLAS limit (threadpoolctl) holds inside and is undone after."""
+    from threadpoolctl import threadpool_info
+
+    from htc_plan.optimal.bandsolve import lapack
+    from htc_plan.optimal.buffered import sole_blas_thread
+
+    lapack()  # scipy's LAPACK wrapper, with its own OpenBLAS, loaded as the solver loads it
+    before = [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"]
+    with sole_blas_thread():
+        assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
+    assert [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"] == before

@@ -26,6 +26,7 @@ from ..model.machine import Machine
 from ..model.problem import Solver
 from . import ipm, shooting, spline
 from .assembly import WindowNLP, window_nlp
+from .buffered import sole_blas_thread
 from .declaration import DEFAULT_FEATURES, NX, Features, Terms, bounds, control_scale, declared, features, state_scale
 from .grid import Grid
 from .status import SolverStatus
@@ -215,8 +216,9 @@ class Banded:
     def solve_from(self, task: Task, y0: np.ndarray, factors: Mapping[str, float]) -> Solution:
         lo, hi = (np.tile(b, (task.grid.n, 1)) for b in bounds(task.k, factors, f=task.features))
         start = time.perf_counter()
-        res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
-                        tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
+        with sole_blas_thread():
+            res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
+                            tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
         sol = self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start)
         if res.point is not None:
             sol = replace(sol, duals=Duals(res.point.lam_l, res.point.lam_u, "banded"))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import AbstractContextManager
 
 import casadi as ca
 import numpy as np
@@ -16,6 +17,16 @@ def evaluation_threads() -> int:
         return max(1, int(os.environ["HTC_PLAN_THREADS"]))
     except (KeyError, ValueError):
         return max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
+
+
+def sole_blas_thread() -> AbstractContextManager:
+    """BLAS limited to one thread, and restored after (threadpoolctl): the interior-point method's
+    BLAS calls are small (the banded Cholesky's, dot products), and OpenBLAS's idle threads spin
+    for a while after each one, taking the cores from the evaluation threads (the ten-minute
+    sequence's solve 1.80 → 1.62 s, median of four runs each, on two cores)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 _POOL: dict[int, ThreadPoolExecutor] = {}
