@@ -45,10 +45,10 @@ class Buffered:
 
     Mapped in chunks of at most CHUNK intervals, since building a map costs more than linearly in
     its width, as many of equal width for each thread; the chunks are evaluated on `threads`
-    threads (default evaluation_threads(); casadi's compiled and virtual-machine evaluation
-    release the GIL, but a cheap function's chunks are faster on one: the threads' hand-overs of
-    the GIL cost more than they share). With reuse, a call returns its output arrays themselves,
-    valid until the next call but one (two sets alternate), instead of copies."""
+    threads, the calling one among them (default evaluation_threads(); casadi's compiled and
+    virtual-machine evaluation release the GIL, but a cheap function's chunks are faster on one:
+    the threads' hand-overs of the GIL cost more than they share). With reuse, a call returns its
+    output arrays themselves, valid until the next call but one (two sets alternate), not copies."""
 
     CHUNK = 500
 
@@ -89,7 +89,9 @@ class Buffered:
         self._turn = (self._turn + 1) % len(self._calls)
         if self.threads > 1:
             parts = [calls[i::self.threads] for i in range(self.threads)]
-            failed = any(list(_pool(self.threads).map(_evaluate, parts)))  # every part done before any returns
+            others = [_pool(self.threads - 1).submit(_evaluate, part) for part in parts[1:]]
+            failed = _evaluate(parts[0])  # this thread evaluates a part too: one hand-over fewer
+            failed = any([f.result() for f in others]) or failed  # every part done before any returns
         else:
             failed = _evaluate(calls)
         if failed:
