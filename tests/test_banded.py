@@ -255,3 +255,25 @@ def test_the_default_declaration_is_declared_once():
     assert declaration.declared() is declaration.declared(declaration.DEFAULT_FEATURES)
     assert declaration.declared(declaration.Features(cabin_limits=True)) is declaration.declared(
         declaration.Features(cabin_limits=True))
+
+
+def test_the_banded_solve_runs_with_one_blas_thread(monkeypatch):
+    """BLAS is held to one thread while the banded method iterates (its idle threads would spin
+    beside the evaluation threads) and given back after."""
+    from threadpoolctl import threadpool_info
+
+    def blas_threads() -> list[int]:
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    seen: list[list[int]] = []
+    solve = ipm.solve
+
+    def watched(*args, **kwargs):
+        seen.append(blas_threads())
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(ipm, "solve", watched)
+    before = blas_threads()
+    plan_optimal(multi_axis_problem())
+    assert seen and all(n == [1] * len(n) for n in seen)
+    assert blas_threads()[: len(before)] == before

@@ -1,6 +1,7 @@
 """The htc-plan command: verbs, outputs, exit codes (public contracts)."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -23,12 +24,16 @@ def run(*args):
 
 def test_the_command_prints_everything_before_it_ends(tmp_path, capsys):
     """The console entry ends without the interpreter's tear-down: only after flushing its output
-    (the same lines as main's, in a pipe, where stdout is block-buffered) and with main's code."""
-    code = main(["plan", VERIFICATION, "--out", str(tmp_path / "a")])
+    and with main's code. Its printing here does not flush line by line, and stdout is a pipe with
+    Python's own buffering (no PYTHONUNBUFFERED): what run() does not flush is lost."""
+    code = main(["check", VERIFICATION])
     lines = capsys.readouterr().out.splitlines()
-    res = run("plan", VERIFICATION, "--out", str(tmp_path / "b"))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    script = ("import sys\nfrom htc_plan import cli\ncli._print = lambda text='': print(text)\n"
+              f"sys.argv = ['htc-plan', 'check', {VERIFICATION!r}]\ncli.run()")
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
     assert res.returncode == code == 0
-    assert len(res.stdout.splitlines()) == len(lines) and res.stdout.splitlines()[-1] == lines[-1]
+    assert res.stdout.splitlines() == lines
 
 
 def test_check_verification_profile(capsys):

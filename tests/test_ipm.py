@@ -124,8 +124,8 @@ def test_without_the_line_search_the_far_start_fails(monkeypatch):
 
 
 def _large_qp(n):
-    """The QP above with its cost multiplied by 1e11: multipliers 1e11 times larger."""
-    return functions(n, lambda z, q: 1e11 * (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+    """The QP above with its cost multiplied by 1e10: multipliers 1e10 times larger."""
+    return functions(n, lambda z, q: 1e10 * (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
 
 
 def test_termination_is_scaled_by_the_multipliers():
@@ -137,13 +137,18 @@ def test_termination_is_scaled_by_the_multipliers():
     assert np.allclose(res.y[2:], np.clip(p[:, 0], -1, 1), atol=1e-7)
 
 
-def test_with_absolute_tolerances_the_large_qp_does_not_converge(monkeypatch):
-    """An absolute dual tolerance of 1e-8 is not met in floating point at multipliers near 1e11
-    (their round-off, ~1e11 × 1e-16, is above it: the unscaled solve ends in a failed line search)."""
-    monkeypatch.setattr(ipm, "_scaling", lambda lay, pt: 1.0)
-    n = 6
-    res = ipm.solve(_large_qp(n), np.linspace(-3, 3, n)[:, None], np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST)
-    assert not res.success
+def test_the_scaled_dual_test_is_what_ends_the_large_qp():
+    """At multipliers near 1e10 the solve stops where the dual residual is within IPOPT's scaled
+    100·tol·s (s = mean |λ| / S_MAX) but above the absolute 100·tol: the scaling ends it, at a
+    point an absolute test would not accept (its residual is the multipliers' round-off)."""
+    n, tol = 6, 1e-10
+    res = ipm.solve(_large_qp(n), np.linspace(-3, 3, n)[:, None], np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST,
+                    tol=tol)
+    assert res.success
+    lam = np.concatenate([res.point.lam_l[res.point.lam_l > 0], res.point.lam_u[res.point.lam_u > 0]])
+    scale = max(ipm.S_MAX, float(np.abs(lam).sum()) / (2 * n)) / ipm.S_MAX
+    assert scale > 1e6
+    assert 100 * tol < res.dual_infeasibility <= 100 * tol * scale
 
 
 def test_a_structure_must_tile():

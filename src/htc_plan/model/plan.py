@@ -63,8 +63,9 @@ class Plan:
     def column(self, name: str) -> np.ndarray:
         return self.joints[:, JOINT_COLUMNS.index(name)]
 
-    def table(self) -> np.ndarray:
-        return np.column_stack([self.t, self.joints, self.g, self.g_ref])
+    def table(self, *extra: np.ndarray) -> np.ndarray:
+        """t, the joints, G and G_ref as columns, then any extra columns (one copy)."""
+        return np.column_stack([self.t, self.joints, self.g, self.g_ref, *extra])
 
     def to_csv_text(self, extra: dict[str, np.ndarray] | None = None) -> str:
         """The public columns, then any extra ones (name -> values on the plan's grid)."""
@@ -78,7 +79,7 @@ class Plan:
         """The header line and the rows of to_csv_bytes, apart: a large plan is written without
         joining them (a copy of the whole file)."""
         extra = extra or {}
-        table = np.column_stack([self.t, self.joints, self.g, self.g_ref, *extra.values()])
+        table = self.table(*extra.values())
         return (",".join([*CSV_COLUMNS, *extra]) + "\n").encode("ascii"), csv_rows(table)
 
 

@@ -64,10 +64,10 @@ class Buffered:
         self._turn = 0
         maps: dict[int, ca.Function] = {}
         self._calls: list[list[tuple]] = [[] for _ in range(sets)]
-        wanted = evaluation_threads() if threads is None else threads
+        wanted = max(1, evaluation_threads() if threads is None else threads)
         count = -(-n // self.CHUNK)
         count = -(-count // wanted) * wanted  # as many chunks for each thread
-        width = -(-n // count)  # of equal width (1,200 intervals on two threads: 4 of 300, not 500, 500, 200)
+        width = -(-n // count) if n else 1  # equal (1,200 intervals on two threads: 4 of 300, not 500, 500, 200)
         for start in range(0, n, width):
             stop = min(n, start + width)
             width = stop - start

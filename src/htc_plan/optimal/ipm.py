@@ -97,20 +97,20 @@ class _Newton:
         """residuals: the violations r_l, r_u (lay.violation) and the dual residual at pt."""
         self.lay, self.ev, self.pt, self.chol = lay, ev, pt, chol
         self.r_l, self.r_u, self.r_d = residuals
-        self.inv_l, self.inv_u = lay.has_l / pt.s_l, lay.has_u / pt.s_u  # 1/s on the sides with a bound, else 0
 
     def step(self, rc_l: np.ndarray, rc_u: np.ndarray) -> Point:
         """The step for complementarity residuals rc (s·λ − target) on each side."""
         lay, ev, pt = self.lay, self.ev, self.pt
-        q = (rc_u + pt.lam_u * self.r_u) * self.inv_u - (rc_l + pt.lam_l * self.r_l) * self.inv_l
+        q = (np.where(lay.has_l, -(rc_l + pt.lam_l * self.r_l) / pt.s_l, 0.0)
+             + np.where(lay.has_u, (rc_u + pt.lam_u * self.r_u) / pt.s_u, 0.0))
         rhs = -self.r_d + lay.scatter(np.einsum("kri,kr->ki", ev.jac, q))[lay.n_fixed:]
         dy = np.zeros(lay.n_full)
         dy[lay.n_fixed:] = banded_solve(self.chol, rhs)
         jdy = np.einsum("kri,ki->kr", ev.jac, dy[lay.idx])
         ds_l = np.where(lay.has_l, self.r_l + jdy, 0.0)
         ds_u = np.where(lay.has_u, self.r_u - jdy, 0.0)
-        dl_l = -(rc_l + pt.lam_l * ds_l) * self.inv_l
-        dl_u = -(rc_u + pt.lam_u * ds_u) * self.inv_u
+        dl_l = np.where(lay.has_l, -(rc_l + pt.lam_l * ds_l) / pt.s_l, 0.0)  # divided, not multiplied by 1/s:
+        dl_u = np.where(lay.has_u, -(rc_u + pt.lam_u * ds_u) / pt.s_u, 0.0)  # one rounding (ill-conditioned QPs)
         return Point(dy, ds_l, ds_u, dl_l, dl_u)
 
     def max_steps(self, st: Point, tau: float) -> tuple[float, float]:
@@ -138,7 +138,7 @@ class _Complementarity:
         if not lay.bounds:
             return _Complementarity(0.0, 0.0)
         p_l, p_u = pt.s_l * pt.lam_l, pt.s_u * pt.lam_u
-        return _Complementarity(float(p_l.sum() + p_u.sum()) / lay.bounds, float(max(p_l.max(), p_u.max())))
+        return _Complementarity(float(p_l.sum() + p_u.sum()) / lay.bounds, float(np.maximum(p_l, p_u).max()))
 
     @staticmethod
     def off(lay: Layout, pt: Point, mu: float) -> float:
@@ -188,7 +188,7 @@ class _Filter:
         if self.theta_max is None:
             self.theta_max = 1e4 * max(1.0, theta0)
         slope = float(np.dot(lay.scatter(nt.ev.grad), st.y)) - mu * float(
-            (st.s_l * nt.inv_l).sum() + (st.s_u * nt.inv_u).sum())
+            (st.s_l / pt.s_l).sum() + (st.s_u / pt.s_u).sum())  # ds = 0 where there is no bound
         for _ in range(MAX_BACKTRACKS):
             s_l, s_u = pt.s_l + alpha * st.s_l, pt.s_u + alpha * st.s_u
             try:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 from typing import Protocol
 
 import numpy as np
@@ -42,6 +43,7 @@ class WindowFunctions(Protocol):
     def trial(self, z: np.ndarray, p: np.ndarray) -> list[np.ndarray]: ...
 
 
+@cache
 def upper_pairs(window: int) -> tuple[np.ndarray, np.ndarray]:
     """Rows and columns (a <= b) of a window block's upper triangle, column by column: the order
     of the `upper` output (casadi's nonzeros of a dense upper triangle)."""
