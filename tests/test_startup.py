@@ -82,3 +82,60 @@ def test_the_version_is_the_installed_packages():
     import htc_plan
 
     assert htc_plan.__version__ == version("htc-plan")
+
+
+def _long_plan():
+    """A plan of PARALLEL_ROWS + 7 rows whose every column varies (its bytes differ row to row)."""
+    from htc_plan.model.machine import default_machine
+    from htc_plan.model.plan import make_plan
+    from htc_plan.output.plancsv import PARALLEL_ROWS
+
+    n = PARALLEL_ROWS + 7
+    t = np.arange(n) / 200.0
+    rng = np.random.default_rng(8)
+    joints = np.cumsum(rng.normal(size=(n, 9)) * 1e-3, axis=0)
+    joints[:, 1] += 2.0
+    g_ref = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, 3.0)])
+    return make_plan(t, joints, g_ref, default_machine(), "test"), default_machine()
+
+
+def test_a_large_plan_csv_on_two_processes_is_the_one_written_alone(tmp_path):
+    """The helper's half and this process's half make the bytes of Plan.csv_parts over the whole
+    plan, and leave no file of their own behind."""
+    from htc_plan.model.plan import extra_columns
+    from htc_plan.output.plancsv import PlanCsv
+
+    plan, machine = _long_plan()
+    pending = PlanCsv(plan, machine, tmp_path)
+    assert pending.split < len(plan.t)  # the helper has the rows after the split
+    assert b"".join(pending.parts()) == b"".join(plan.csv_parts(extra_columns(plan, machine)))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_helper_that_cannot_start_or_fails_leaves_the_rows_to_this_process(tmp_path, monkeypatch):
+    from htc_plan.model.plan import extra_columns
+    from htc_plan.output import plancsv
+
+    plan, machine = _long_plan()
+    whole = b"".join(plan.csv_parts(extra_columns(plan, machine)))
+    failing = plancsv.subprocess.Popen([sys.executable, "-c", "raise SystemExit(3)"])
+    monkeypatch.setattr(plancsv.subprocess, "Popen", lambda *a, **k: failing)
+    assert b"".join(plancsv.PlanCsv(plan, machine, tmp_path).parts()) == whole
+
+    def cannot(*a, **k):
+        raise OSError("no such interpreter")
+
+    monkeypatch.setattr(plancsv.subprocess, "Popen", cannot)
+    pending = plancsv.PlanCsv(plan, machine, tmp_path)
+    assert pending.split == len(plan.t) and b"".join(pending.parts()) == whole
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_discarded_plan_csv_ends_its_helper_and_removes_its_files(tmp_path):
+    from htc_plan.output.plancsv import PlanCsv
+
+    plan, machine = _long_plan()
+    pending = PlanCsv(plan, machine, tmp_path)
+    proc = pending._helper[0]
+    pending.discard()
+    assert proc.poll() is not None and list(tmp_path.iterdir()) == []
