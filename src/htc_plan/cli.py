@@ -17,7 +17,6 @@ import tempfile
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +33,7 @@ from .model.problem import SOLVERS, WARM_STARTS, Method, Problem
 from .model.variants import machine_variant, parse_assignment
 from .output.costs import sensitivity_text
 from .output.files import jsonable, write_atomic, write_outputs
+from .output.plancsv import PlanCsv
 from .output.progress import Progress
 from .output.report import (
     Reading,
@@ -53,9 +53,6 @@ from .output.report import (
 from .output.verdict import compare_verdict, demand_verdict, plan_verdict
 from .planners.base import Hooks
 from .study import cli as study_cli
-
-if TYPE_CHECKING:
-    from .output.plancsv import PlanCsv
 
 
 def _print(text: str = "") -> None:
@@ -332,8 +329,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
         _check_writable(args.out)
     findings = diagnose(problem)
     solved: list = []
-    from .output.plancsv import PlanCsv
-
     csv: list[PlanCsv] = []  # plan.csv begun as soon as the plan is known (a large one on two cores)
     try:
         with Progress(args.quiet or args.verbose) as progress:

@@ -7,14 +7,11 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from ..checks.outcome import EXIT_OK
 from ..model.machine import Machine
 from ..model.plan import Plan
-
-if TYPE_CHECKING:
-    from .plancsv import PlanCsv
+from .plancsv import PlanCsv
 
 
 def jsonable(x: object) -> object:
@@ -60,11 +57,7 @@ def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: 
         if earlier.get("exit_code") == EXIT_OK:
             suffix = ".failed"
     text = json.dumps(jsonable(info), indent=2, allow_nan=False)
-    if csv is None:
-        from .plancsv import PlanCsv  # here: its subprocess and pickle are for large plans only
-
-        csv = PlanCsv(plan, machine, out)
-    write_atomic(out / f"plan{suffix}.csv", csv.parts())
+    write_atomic(out / f"plan{suffix}.csv", (csv or PlanCsv(plan, machine, out)).parts())
     write_atomic(out / f"summary{suffix}.json", text + "\n")
     if not suffix:  # a plan written in place: an earlier failed one beside it is stale now
         for stale in [out / "plan.failed.csv", out / "summary.failed.json", out / "report.failed.html",
