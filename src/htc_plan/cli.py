@@ -33,7 +33,6 @@ from .model.problem import SOLVERS, WARM_STARTS, Method, Problem
 from .model.variants import machine_variant, parse_assignment
 from .output.costs import sensitivity_text
 from .output.files import jsonable, write_atomic, write_outputs
-from .output.plancsv import PlanCsv
 from .output.progress import Progress
 from .output.report import (
     Reading,
@@ -273,8 +272,7 @@ class Run:
 
 
 def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  # noqa: ANN001
-                progress: Progress | None = None, on_result=None, on_plan=None) -> Run:  # noqa: ANN001
-    """Plan, verify, judge and summarise (on_plan: called with the plan before it is verified)."""
+                progress: Progress | None = None, on_result=None) -> Run:  # noqa: ANN001
     start = time.perf_counter()
     if progress is not None:
         progress.stage(f"{problem.name}: {method}")
@@ -288,8 +286,6 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
         from .planners.base import failed_plan
 
         plan = failed_plan(problem, method, exc)
-    if on_plan is not None:
-        on_plan(plan)
     result = outcome(plan, problem.machine, findings)
     read = reading(problem, result)
     return Run(result, summary(problem, result, time.perf_counter() - start, read), read)
@@ -329,26 +325,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
         _check_writable(args.out)
     findings = diagnose(problem)
     solved: list = []
-    csv: list[PlanCsv] = []  # plan.csv begun as soon as the plan is known (a large one on two cores)
-    try:
-        with Progress(args.quiet or args.verbose) as progress:
-            out = run_planner(problem, problem.settings.method, findings, _verbose(args), progress, solved.append,
-                              None if args.out is None else lambda p: csv.append(PlanCsv(p, problem.machine, args.out)))
-            costs = _sensitivity(args, solved, progress)
-            out.info["machine_variant"] = _machine_variant(args)
-            if costs is not None:
-                out.info["sensitivity"] = costs
-            if args.plot:
-                progress.stage("figures")
-                pngs = figure_pngs(out, problem)
-        if args.out is not None:  # the outputs first: a reader that closes stdout early loses nothing
-            suffix = _write_outputs(args.out, out.plan, out.info, (out.code == EXIT_OK or args.force),
-                                    problem.machine, csv.pop() if csv else None)
-            if args.plot:
-                _write_pngs(args.out, pngs, suffix)
-    finally:
-        for pending in csv:  # not written (an interruption, an error): its helper ended, its files removed
-            pending.discard()
+    with Progress(args.quiet or args.verbose) as progress:
+        out = run_planner(problem, problem.settings.method, findings, _verbose(args), progress, solved.append)
+        costs = _sensitivity(args, solved, progress)
+        out.info["machine_variant"] = _machine_variant(args)
+        if costs is not None:
+            out.info["sensitivity"] = costs
+        if args.plot:
+            progress.stage("figures")
+            pngs = figure_pngs(out, problem)
+    if args.out is not None:  # the outputs first: a reader that closes stdout early loses nothing
+        suffix = _write_outputs(args.out, out.plan, out.info, (out.code == EXIT_OK or args.force), problem.machine)
+        if args.plot:
+            _write_pngs(args.out, pngs, suffix)
     if not args.quiet:
         _print_plan(problem, out.plan, out.verification, findings, costs, out.reading)
     return out.code
@@ -515,9 +504,8 @@ def _check_writable(out: Path) -> None:
         raise ProblemError(str(out), "--out", str(out), rule) from None
 
 
-def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool, machine: Machine,
-                   csv: PlanCsv | None = None) -> str:
-    suffix = write_outputs(out, plan, info, replace_good, machine, csv)
+def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool, machine: Machine) -> str:
+    suffix = write_outputs(out, plan, info, replace_good, machine)
     if suffix:
         print(f"htc-plan: kept the earlier successful plan in {out}; this one went to "
               f"plan{suffix}.csv and summary{suffix}.json (--force replaces it)", file=sys.stderr)

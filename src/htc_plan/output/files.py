@@ -10,8 +10,7 @@ from pathlib import Path
 
 from ..checks.outcome import EXIT_OK
 from ..model.machine import Machine
-from ..model.plan import Plan
-from .plancsv import PlanCsv
+from ..model.plan import Plan, extra_columns
 
 
 def jsonable(x: object) -> object:
@@ -43,11 +42,11 @@ def write_atomic(path: Path, data: str | bytes | tuple[bytes, ...]) -> None:
 
 
 def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: bool,
-                  machine: Machine | None = None, csv: PlanCsv | None = None) -> str:
+                  machine: Machine | None = None) -> str:
     """plan.csv (with the machine's cabin points and the cabin's motion after the public columns,
-    where the machine is given; csv: its bytes started earlier, PlanCsv(plan, machine, out)) and
-    summary.json; a failed plan does not replace a successful earlier one: it goes to
-    plan.failed.csv and summary.failed.json. Returns the suffix used ("" or ".failed")."""
+    where the machine is given) and summary.json; a failed plan does not replace a successful
+    earlier one: it goes to plan.failed.csv and summary.failed.json. Returns the suffix used
+    ("" or ".failed")."""
     suffix = ""
     if not replace_good and (out / "summary.json").exists():
         try:
@@ -57,7 +56,8 @@ def write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good: 
         if earlier.get("exit_code") == EXIT_OK:
             suffix = ".failed"
     text = json.dumps(jsonable(info), indent=2, allow_nan=False)
-    write_atomic(out / f"plan{suffix}.csv", (csv or PlanCsv(plan, machine, out)).parts())
+    extra = extra_columns(plan, machine) if machine is not None else None
+    write_atomic(out / f"plan{suffix}.csv", plan.csv_parts(extra))
     write_atomic(out / f"summary{suffix}.json", text + "\n")
     if not suffix:  # a plan written in place: an earlier failed one beside it is stale now
         for stale in [out / "plan.failed.csv", out / "summary.failed.json", out / "report.failed.html",
