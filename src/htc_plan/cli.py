@@ -523,7 +523,7 @@ def run() -> None:
     argv = sys.argv[1:]
     code = main(argv)
     observed = sys.gettrace() is not None or sys.getprofile() is not None or "coverage" in sys.modules
-    if (argv[:1] and argv[0] in STUDY_VERBS) or observed:  # a profiler or coverage writes its data at exit
+    if (argv[:1] and argv[0] in STUDY_VERBS) or observed:
         sys.exit(code)
     for stream in (sys.stdout, sys.stderr):
         try:
