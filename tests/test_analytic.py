@@ -167,3 +167,35 @@ def test_the_plan_the_other_planners_start_from_is_the_same_motion(verification_
     judged, bare = plan_analytic(verification_problem), plan_analytic(verification_problem, judged=False)
     assert bare.solver is None and judged.solver is not None and not judged.solver.success
     assert np.array_equal(bare.joints, judged.joints) and np.array_equal(bare.g, judged.g)
+
+
+def _wide_demand(rng: np.random.Generator, index: int) -> Problem:
+    """A multi-axis demand of ramps and holds, levels within and beyond HTC-07's ranges."""
+    start = (float(rng.uniform(-1, 1)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(1.0, 3.0)))
+    spans = {"gx": (-12.0, 12.0), "gy": (-7.0, 7.0), "gz": (-4.0, 18.0)}
+    axes = {axis: [Segment(start[i], None, float(rng.uniform(0.5, 2.0)))]
+            + [Segment(float(rng.uniform(*spans[axis])), float(rng.uniform(0.3, 15.0)), float(rng.uniform(0.0, 3.0)))
+               for _ in range(int(rng.integers(1, 4)))]
+            for i, axis in enumerate(("gx", "gy", "gz"))}
+    return Problem(f"wide-{index}", default_machine(), demand_from_segments(f"wide-{index}", start, axes))
+
+
+def test_repeated_steps_are_copied_as_marched():
+    """The arm's march copies a step where its inputs repeat (a plateau reached); both passes
+    must give the same floats as marching every sample, on the shipped problems and on 60
+    multi-axis demands (offsets with and without restarts, joins, demands beyond the ranges)."""
+    from conftest import PROBLEMS
+
+    from htc_plan.model.problem import load_problem
+    from htc_plan.planners.analytic import _reversal, arm_k
+
+    rng = np.random.default_rng(15)
+    problems = [load_problem(f) for f in sorted(PROBLEMS.glob("*.toml"))] + [_wide_demand(rng, i) for i in range(60)]
+    copied = 0
+    for p in problems:
+        g = p.demand.sample(p.demand.grid(p.rate_hz))
+        k = arm_k(g, p.machine.arm_length_m, p.machine.gravity_m_per_s2)
+        marched, skipped = _reversal(k, p.dt, skip_repeats=False), _reversal(k, p.dt)
+        assert np.array_equal(marched[0], skipped[0]) and np.array_equal(marched[1], skipped[1]), p.name
+        copied += int(np.sum(np.diff(skipped[0]) == 0.0))
+    assert copied > 100_000  # the copies were exercised: plateaus where the speed repeats

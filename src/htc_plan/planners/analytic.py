@@ -82,12 +82,37 @@ def nearest_step(w: float, dt: float) -> float:
     return -2.0 * w**3 * dt / (1.0 + 6.0 * w * w * dt * dt)
 
 
-def _march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def repeat_ends(*columns: np.ndarray) -> list[int]:
+    """For each sample i, the last sample j >= i up to which every column keeps its value at i (a
+    NaN never does)."""
+    n = len(columns[0])
+    change = np.zeros(n, dtype=bool)
+    change[-1:] = True
+    for c in columns:
+        change[:-1] |= ~(c[1:] == c[:-1])
+    return np.minimum.accumulate(np.where(change, np.arange(n), n)[::-1])[::-1].tolist()
+
+
+def _march(k: np.ndarray, dt: float, skip_repeats: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """March 6.8 through k; where no real root exists, restart at the quasi-static speed k^¼
-    with zero acceleration (the one exact state there). Returns speed, acceleration, restarts."""
+    with zero acceleration (the one exact state there). Returns speed, acceleration, restarts.
+
+    A step is a function of the speed before it and k: where a step left the speed unchanged
+    and k repeats (a plateau, once the arm is there), every step up to the end of the repeat is
+    the same one, and is copied instead of marched (skip_repeats; the same floats either way)."""
     ks = k.tolist()
+    ends = repeat_ends(k) if skip_repeats else None
     w, a, reset = [ks[0] ** 0.25], [0.0], [False]
-    for ki in ks[1:]:
+    i, n = 1, len(ks)
+    while i < n:
+        ki = ks[i]
+        if ends is not None and i >= 2 and w[-1] == w[-2] and ki == ks[i - 1]:
+            m = ends[i] + 1 - i
+            w += [w[-1]] * m
+            a += [a[-1]] * m
+            reset += [reset[-1]] * m
+            i += m
+            continue
         acc = onset_step(w[-1], ki, dt)
         if acc is None:
             w.append(ki**0.25)
@@ -97,6 +122,7 @@ def _march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
             w.append(w[-1] + acc * dt)
             a.append(acc)
             reset.append(False)
+        i += 1
     return np.array(w), np.array(a), np.array(reset)
 
 
@@ -134,7 +160,7 @@ def between(rate: float, a0: float, a1: float) -> bool:
     return min(a0, a1) - slack <= rate <= max(a0, a1) + slack
 
 
-def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def _reversal(k: np.ndarray, dt: float, skip_repeats: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The forward pass F over the backward pass B, sample by sample, publishing one pass's exact
     state (ψ̇, ψ̈) at each. F differences backward, B forward: along either the step's mean
     acceleration is an end's. Where they meet, the rules keep it between the two ends:
@@ -155,11 +181,16 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
       diagnose finds infeasible), F goes on, with the step nearest |G| where 6.8 has no root:
       |G| departs from the demand there, and the plan stays one motion.
     """
-    wb, ab, reset = _march(k[::-1], dt)
+    wb, ab, reset = _march(k[::-1], dt, skip_repeats)
     wbl, abl, ks = wb[::-1].tolist(), (-ab[::-1]).tolist(), k.tolist()
     restart = reset[::-1].tolist()
     n = len(ks)
     w, a, on_b = [wbl[0]], [abl[0]], [True]
+    # Steps taken by the first two rules below depend on F's state before them and on k, B and the
+    # restart before them at i: where these repeat and a step left F's state unchanged, the steps
+    # up to the end of the repeat are the same one, copied (the same floats as marching them).
+    ends = repeat_ends(k, wb[::-1], ab[::-1], np.concatenate([[False], reset[::-1][:-1]])) if skip_repeats else None
+    simple = False  # whether the last step was taken by the first two rules
 
     def join_sign(j: int) -> float | None:
         """+1 or −1 for B's acceleration at j where F's state at j − 1 may step to B's at j."""
@@ -171,7 +202,18 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         flipped_ok = abs(abl[j]) <= FLIP_MAX and (j + 1 >= n or between(abl[j], -abl[j], abl[j + 1]))
         return -1.0 if flipped_ok and between(rate, a[j - 1], -abl[j]) else None
 
-    for i in range(1, n):
+    i = 0
+    while i < n - 1:
+        i += 1
+        if (ends is not None and simple and i >= 2 and w[-1] == w[-2] and on_b[-1] == on_b[-2]
+                and ends[i - 1] >= i):
+            m = ends[i] + 1 - i
+            w += [w[-1]] * m
+            a += [a[-1]] * m
+            on_b += [on_b[-1]] * m
+            i += m - 1
+            continue
+        simple = True
         if on_b[-1] and abl[i] < 0.0 and not restart[i - 1]:
             w.append(wbl[i])
             a.append(abl[i])
@@ -183,6 +225,7 @@ def _reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
             a.append(acc)
             on_b.append(False)
             continue
+        simple = False
         j, sign = i, join_sign(i)
         while sign is None and not on_b[j - 1] and not restart[j - 1] and i - j < JOIN_WINDOW:
             j -= 1
