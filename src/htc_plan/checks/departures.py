@@ -10,7 +10,7 @@ import numpy as np
 from ..model.machine import AXES, Machine
 from ..model.plan import Plan
 from .diagnose import Finding
-from .verify import Verification, deviations
+from .verify import Verification, between_times, deviations
 
 TANGENTIAL_SHARE = 0.5  # the arm's tangential load carries at least half of the horizontal load
 LOW_G = 1.5  # "near 1 g": below it the horizontal load sqrt(|G|² − 1) is under 1.12 g and G's tilt
@@ -63,7 +63,7 @@ class Departure:
         return "; ".join(parts) or "no limit binds there and no cause was found"
 
 
-def low_g_tangential(plan: Plan, machine: Machine, sel: np.ndarray, error_g: float,
+def low_g_tangential(plan: Plan, machine: Machine, sel: np.ndarray | slice, error_g: float,
                      inside: np.ndarray | None = None) -> Cause | None:
     """The geometric effect near 1 g: the horizontal load is sqrt(|G|² − 1) (g), the radial part
     d·ψ̇²/g grows only as the arm's speed squared, so from low speed the arm raises |G| mostly by
@@ -71,7 +71,8 @@ def low_g_tangential(plan: Plan, machine: Machine, sel: np.ndarray, error_g: flo
     atan(sqrt(|G|² − 1)) within a small change of |G|, faster than the gimbals turn the cabin.
     Found where that tangential load carries at least TANGENTIAL_SHARE of the horizontal load
     and is at least half the departure's error (named at its largest, within inside where it is
-    found there: the departure itself, sel being the departure and a margin around it)."""
+    found there: the departure itself, sel (a mask or a slice of the samples) being the departure
+    and a margin around it; inside is a mask of sel's samples)."""
     d, g = machine.arm_length_m, machine.gravity_m_per_s2
     tangential = np.abs(d * plan.column("psi_dd")[sel] / g)
     radial = d * plan.column("psi_d")[sel] ** 2 / g
@@ -81,8 +82,8 @@ def low_g_tangential(plan: Plan, machine: Machine, sel: np.ndarray, error_g: flo
     hit = low & (share >= TANGENTIAL_SHARE) & (tangential >= 0.5 * error_g)
     if not hit.any():
         return None
-    if inside is not None and (hit & inside[sel]).any():
-        hit &= inside[sel]
+    if inside is not None and (hit & inside).any():
+        hit &= inside
     i = int(np.flatnonzero(hit)[np.argmax(tangential[hit])])
     t, mag = plan.t[sel][i], float(np.hypot(horizontal[i], 1.0))
     return Cause("geometry", "low-g arm acceleration",
@@ -101,7 +102,7 @@ def departures(plan: Plan, verification: Verification, machine: Machine, finding
     mag = np.linalg.norm(plan.g, axis=1) - np.linalg.norm(plan.g_ref, axis=1)
     for dev in deviations(plan, verification, threshold_g, pad_s):
         a, b = dev.start_s, dev.end_s
-        sel = (plan.t >= a) & (plan.t <= b)
+        sel = between_times(plan.t, a, b)
         worst_axis = max(dev.max_error, key=dev.max_error.get)  # type: ignore[arg-type]
         column = np.abs(mag[sel]) if worst_axis == "|g|" else np.abs(err[sel, AXES.index(worst_axis)])
         worst_t = float(plan.t[sel][int(np.argmax(column))])
@@ -115,8 +116,10 @@ def departures(plan: Plan, verification: Verification, machine: Machine, finding
             c = verification.check(name)
             state = "breaks" if c.violated else "binds"
             causes.append(Cause("limit", name, f"{name} {state} ({c.bound_text()} {c.unit})"))
-        padded = (plan.t >= a - GEOMETRY_PAD_S) & (plan.t <= b + GEOMETRY_PAD_S)
-        geometry = low_g_tangential(plan, machine, padded, max(dev.max_error.values()), sel)
+        padded = between_times(plan.t, a - GEOMETRY_PAD_S, b + GEOMETRY_PAD_S)
+        inside = np.zeros(padded.stop - padded.start, dtype=bool)
+        inside[sel.start - padded.start: sel.stop - padded.start] = True
+        geometry = low_g_tangential(plan, machine, padded, max(dev.max_error.values()), inside)
         if geometry is not None:
             causes.append(geometry)
         out.append(Departure(a, b, dev.max_error, worst_axis, worst_t, dev.limits, tuple(causes)))

@@ -108,6 +108,12 @@ def windows(t: np.ndarray, mask: np.ndarray) -> tuple[tuple[float, float], ...]:
     return tuple((float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True))
 
 
+def between_times(t: np.ndarray, a: float, b: float) -> slice:
+    """The samples with a <= t <= b, as a slice of increasing times t (a plan's): the mask
+    (t >= a) & (t <= b) without a pass over every sample."""
+    return slice(int(np.searchsorted(t, a, "left")), int(np.searchsorted(t, b, "right")))
+
+
 def check_range(
     name: str, unit: str, t: np.ndarray, x: np.ndarray, low: float, high: float, can_bind: bool = True
 ) -> LimitCheck:
@@ -275,7 +281,7 @@ def deviations(plan: Plan, verification: Verification, threshold_g: float = 0.05
     worst = np.maximum(np.abs(err).max(axis=1), np.abs(mag))
     out = []
     for a, b in windows(plan.t, worst > threshold_g):
-        sel = (plan.t >= a) & (plan.t <= b)
+        sel = between_times(plan.t, a, b)
         max_error = {ax: float(np.abs(err[sel, i]).max()) for i, ax in enumerate(AXES)}
         max_error["|g|"] = float(np.abs(mag[sel]).max())
         near = tuple(c.name for c in verification.checks
