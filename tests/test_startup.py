@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from htc_plan.model.plan import csv_rows
+from htc_plan.model.plan import csv_chunks, csv_rows
+from htc_plan.output.files import write_atomic
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 HEAVY = ("matplotlib", "casadi", "scipy.special", "scipy.linalg", "numpy.ma")  # numpy.ma: np.unique imports it
@@ -51,6 +52,33 @@ def test_csv_rows_read_back_exactly(seed):
     assert text.endswith("\n") and text.count("\n") == 50
     back = np.array([[float(x) for x in line.split(",")] for line in text.splitlines()])
     assert np.array_equal(back, table) and np.array_equal(np.signbit(back), np.signbit(table))
+
+
+@pytest.mark.parametrize("rows", [1, 3, 7, 49, 50, 51])
+def test_csv_pieces_join_to_the_whole_table(rows):
+    """A table formatted `rows` lines at a time, across every kind of last piece (one row, a part,
+    exactly full), is the same text as formatted at once."""
+    table = np.random.default_rng(2).standard_normal((50, 4))
+    pieces = list(csv_chunks(table, rows))
+    assert len(pieces) == -(-50 // rows) and all(p.endswith(b"\n") for p in pieces)
+    assert b"".join(pieces) == csv_rows(table) == b"".join(csv_chunks(table, 1000))
+    assert csv_rows(table).count(b"\n") == 50
+
+
+def test_a_write_interrupted_between_pieces_leaves_the_earlier_file(tmp_path):
+    """plan.csv is written piece by piece: a piece that fails (or an interrupt) leaves the file
+    before it as it was, and no temporary file beside it."""
+    target = tmp_path / "plan.csv"
+    target.write_bytes(b"earlier\n")
+
+    def pieces():
+        yield b"t,psi\n"
+        yield b"0,1\n"
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        write_atomic(target, pieces())
+    assert target.read_bytes() == b"earlier\n" and [f.name for f in tmp_path.iterdir()] == ["plan.csv"]
 
 
 def test_csv_rows_with_a_nan_falls_back_to_savetxt():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -75,29 +76,42 @@ class Plan:
         """As to_csv_text, encoded (ASCII): what plan.csv holds."""
         return b"".join(self.csv_parts(extra))
 
-    def csv_parts(self, extra: dict[str, np.ndarray] | None = None) -> tuple[bytes, bytes]:
-        """The header line and the rows of to_csv_bytes, apart: a large plan is written without
-        joining them (a copy of the whole file)."""
+    def csv_parts(self, extra: dict[str, np.ndarray] | None = None) -> Iterator[bytes]:
+        """The header line, then the rows of to_csv_bytes in pieces (csv_chunks): a large plan is
+        written piece by piece, never as one copy of the whole file."""
         extra = extra or {}
         table = self.table(*extra.values())
-        return (",".join([*CSV_COLUMNS, *extra]) + "\n").encode("ascii"), csv_rows(table)
+        yield (",".join([*CSV_COLUMNS, *extra]) + "\n").encode("ascii")
+        yield from csv_chunks(table)
 
 
-def csv_rows(table: np.ndarray) -> bytes:
+CSV_CHUNK_ROWS = 1024  # rows formatted at a time: 0.29 against 0.54 s for 122,014 × 31 values at once
+
+
+def csv_chunks(table: np.ndarray, rows: int = CSV_CHUNK_ROWS) -> Iterator[bytes]:
     """The rows of a 2-D float table as CSV lines, each value in its shortest form that reads back
     as the same float (orjson's float formatting, in C: about five times as fast as numpy.savetxt
-    for a large plan); a table with a NaN or an infinity is written by numpy.savetxt instead."""
+    for a large plan), `rows` lines at a time (each piece small enough to stay in cache, where the
+    whole table's text at once costs its pages twice); a table with a NaN or an infinity anywhere
+    is written by numpy.savetxt instead, whole."""
     table = np.ascontiguousarray(table, dtype=np.float64)
     if table.size == 0:
-        return b""
+        return
     if not np.isfinite(table).all():
         buf = io.StringIO()
         np.savetxt(buf, table, delimiter=",", fmt="%.17g")
-        return buf.getvalue().encode("ascii")
+        yield buf.getvalue().encode("ascii")
+        return
     import orjson
 
-    nested = orjson.dumps(table, option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
-    return nested[2:-2].replace(b"],[", b"\n") + b"\n"
+    for start in range(0, len(table), rows):
+        nested = orjson.dumps(table[start: start + rows], option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
+        yield nested[2:-2].replace(b"],[", b"\n") + b"\n"
+
+
+def csv_rows(table: np.ndarray) -> bytes:
+    """All of csv_chunks(table), joined."""
+    return b"".join(csv_chunks(table))
 
 
 def make_plan(

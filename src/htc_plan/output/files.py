@@ -6,6 +6,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 from ..checks.outcome import EXIT_OK
@@ -23,9 +24,10 @@ def jsonable(x: object) -> object:
     return x
 
 
-def write_atomic(path: Path, data: str | bytes | tuple[bytes, ...]) -> None:
-    """Write text, bytes or a sequence of byte parts (one after another) to a temporary file beside
-    path, then rename it over path."""
+def write_atomic(path: Path, data: str | bytes | Iterable[bytes]) -> None:
+    """Write text, bytes or byte parts (one after another, as an iterable yields them) to a
+    temporary file beside path, then rename it over path; nothing is left of it if making a part
+    fails or is interrupted."""
     parts = (data.encode("utf-8"),) if isinstance(data, str) else (data,) if isinstance(data, bytes) else data
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
