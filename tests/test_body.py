@@ -72,6 +72,10 @@ def test_a_demand_at_the_heart_is_tracked_there(tmp_path):
     d = np.genfromtxt(out / "plan.csv", delimiter=",", names=True)
     assert np.allclose(d["gz"], d["gz_heart"]) and not np.allclose(d["gz"], d["gz_head"], atol=1e-3)
     assert np.abs(d["gz"] - d["gz_ref"]).max() < 1e-4
+    joints = np.column_stack([d[c] for c in header[1:10]])
+    for name, r in M.points:  # each point's columns are body_g there (written from one ω, α), to the float
+        assert np.array_equal(np.column_stack([d[f"{a}_{name}"] for a in ("gx", "gy", "gz")]),
+                              achieved_g(joints, M, r)), name
     summary = json.loads((out / "summary.json").read_text())
     assert summary["point"]["name"] == "heart" and summary["point"]["offset_m"] == [0.0, 0.0, -0.3]
     assert summary["vestibular"]["measures"]["|omega|"]["peak"] > 0

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ProblemError
-from .kinematics import body_g, cabin_angular_acceleration, cabin_g, cabin_rate, cross_coupled
+from .kinematics import body_g, cabin_angular_acceleration, cabin_g, cabin_rate, cross_coupled, point_g
 from .machine import Machine
 
 JOINT_COLUMNS = ("psi", "psi_d", "psi_dd", "phi", "phi_d", "phi_dd", "theta", "theta_d", "theta_dd")
@@ -161,11 +161,15 @@ def cabin_motion(joints: np.ndarray) -> dict[str, np.ndarray]:
 def extra_columns(plan: Plan, machine: Machine) -> dict[str, np.ndarray]:
     """The plan CSV's columns after the public ones: G at each named cabin point of the machine
     (gx_head, gy_head, gz_head, gx_heart, ...), then the cabin's ω and α (omega_x, ..., alpha_z)."""
-    out: dict[str, np.ndarray] = {}
-    for name, r in machine.points:
-        g = achieved_g(plan.joints, machine, r)
-        out.update({f"{axis}_{name}": g[:, i] for i, axis in enumerate(G_COLUMNS)})
+    c = _columns(plan.joints)
+    d, g = machine.arm_length_m, machine.gravity_m_per_s2
     motion = cabin_motion(plan.joints)
+    centre = cabin_g(c["psi_d"], c["psi_dd"], c["phi"], c["theta"], d, g)
+    omega, alpha = ([motion[f"{key}_{a}"] for a in "xyz"] for key in ("omega", "alpha"))
+    out: dict[str, np.ndarray] = {}
+    for name, r in machine.points:  # body_g's terms at each point, from one ω, α and centre G
+        at = point_g(centre, omega, alpha, r, g) if any(r) else centre
+        out.update({f"{axis}_{name}": np.asarray(at[i]) * np.ones(len(plan.t)) for i, axis in enumerate(G_COLUMNS)})
     out.update({k: v for k, v in motion.items() if not k.startswith("coupled")})
     return out
 
