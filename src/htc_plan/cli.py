@@ -276,8 +276,15 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
     start = time.perf_counter()
     if progress is not None:
         progress.stage(f"{problem.name}: {method}")
+    solved: list = []
+
+    def result_of(s: object) -> None:
+        solved.append(s)
+        if on_result is not None:
+            on_result(s)
+
     hooks = Hooks(on_iteration=progress.iteration if progress is not None and progress.enabled else None,
-                  on_log=_print if verbose else None, verbose=verbose, on_result=on_result)
+                  on_log=_print if verbose else None, verbose=verbose, on_result=result_of)
     try:
         plan = api.plan(problem, method, hooks)
     except ProblemError:
@@ -286,7 +293,10 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
         from .planners.base import failed_plan
 
         plan = failed_plan(problem, method, exc)
-    result = outcome(plan, problem.machine, findings)
+    if solved and solved[-1].plan is plan:  # the optimal planner verified this plan to choose it
+        result = Outcome(plan, solved[-1].verification, tuple(findings))
+    else:
+        result = outcome(plan, problem.machine, findings)
     read = reading(problem, result)
     return Run(result, summary(problem, result, time.perf_counter() - start, read), read)
 

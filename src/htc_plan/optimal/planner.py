@@ -81,7 +81,9 @@ class Handover:
 class Solved:
     """What the kept plan rests on: the problem and grid it was solved on, the task (data, demand,
     initial state), the solve (with the limit rows' multipliers where the solver gives them) and
-    the factors its limits were tightened by. Handed to Hooks.on_result, for the sensitivity."""
+    the factors its limits were tightened by; the plan returned, and verify's judgement of it on
+    its machine (made to choose it: the caller need not verify the same arrays again). Handed to
+    Hooks.on_result, for the sensitivity and the outcome."""
 
     problem: Problem
     grid: Grid
@@ -89,6 +91,7 @@ class Solved:
     solution: Solution
     factors: Mapping[str, float]
     plan: Plan
+    verification: Verification
 
 
 @dataclass(frozen=True)
@@ -202,7 +205,7 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
     plan = replace(chosen.plan, solver=report, settings=settings)  # its G is the forward kinematics already
     if hooks.on_result is not None:
-        hooks.on_result(Solved(problem, grid, task, chosen.sol, dict(factors), plan))
+        hooks.on_result(Solved(problem, grid, task, chosen.sol, dict(factors), plan, chosen.ver))
     return plan
 
 
