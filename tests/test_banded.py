@@ -89,8 +89,9 @@ def test_tightening_scales_one_limit_by_name():
 
 
 def test_the_compiled_newton_block_is_the_hessian_plus_the_weighted_jacobian_product():
-    """The stage function's last output is ∇²(cost + y·rows) + Jᵀ·diag(s)·J of its window (upper
-    triangle): checked against the Hessian and Jacobian of the same declaration, formed by numpy."""
+    """The stage function's Newton block output is ∇²(cost + y·rows) + Jᵀ·diag(s)·J of its window
+    (upper triangle), and its last ∇(cost + y·rows): checked against the Hessian, gradient and
+    Jacobian of the same declaration, formed by numpy."""
     rng = np.random.default_rng(3)
     full, _ = spline.stage_casadi()
     k = declaration.data(M, H, terms_of(multi_axis_problem()))
@@ -107,6 +108,8 @@ def test_the_compiled_newton_block_is_the_hessian_plus_the_weighted_jacobian_pro
         expected = windows.upper((h + j.T @ np.diag(sv) @ j)[None])[0]
         assert np.allclose(np.array(out[4]).ravel(), expected, rtol=1e-12, atol=1e-9)
         assert np.allclose(np.array(out[3]).ravel(), j.ravel(order="F"), rtol=1e-12, atol=1e-12)
+        grad = np.array(out[1]).ravel()  # the Lagrangian's gradient: the dual residual's per window
+        assert np.allclose(np.array(out[5]).ravel(), grad + j.T @ yv, rtol=1e-12, atol=1e-9)
 
 
 def test_banded_assembly_equals_dense():

@@ -24,7 +24,8 @@ def functions(n, cost, rows, npar=1):
     y, s = ca.SX.sym("y", d.shape[0]), ca.SX.sym("s", d.shape[0])
     jac = ca.jacobian(d, z)
     block = ca.triu(ca.densify(ca.hessian(c + ca.dot(y, d), z)[0] + ca.mtimes(jac.T, ca.mtimes(ca.diag(s), jac))))
-    full = ca.Function("f", [z, p, y, s], [c, ca.gradient(c, z), d, ca.vec(ca.densify(jac)), block.nz[:]])
+    full = ca.Function("f", [z, p, y, s], [c, ca.gradient(c, z), d, ca.vec(ca.densify(jac)), block.nz[:],
+                                           ca.densify(ca.gradient(c + ca.dot(y, d), z))])
     return StageFunctions(Buffered(full, n), Buffered(ca.Function("t", [z, p], [c, d]), n))
 
 

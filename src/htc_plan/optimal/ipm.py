@@ -122,9 +122,9 @@ class _Newton:
         return ap, ad
 
 
-def dual_residual(lay: Layout, ev: Evaluation, pt: Point) -> np.ndarray:
-    """∇f − Jᵀ(λ_l − λ_u) on the free variables."""
-    return lay.scatter(ev.grad - np.einsum("kri,kr->ki", ev.jac, pt.lam_l - pt.lam_u))[lay.n_fixed:]
+def dual_residual(lay: Layout, ev: Evaluation) -> np.ndarray:
+    """∇f − Jᵀ(λ_l − λ_u) on the free variables, at the point ev was evaluated at."""
+    return lay.scatter(ev.lagrangian_grad)[lay.n_fixed:]
 
 
 @dataclass(frozen=True)
@@ -270,7 +270,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
     for it in range(max_iter + 1):
         f = ev.f
         r_l, r_u = lay.violation(ev.d, pt.s_l, pt.s_u)
-        r_d = dual_residual(lay, ev, pt)
+        r_d = dual_residual(lay, ev)
         comp = _Complementarity.at(lay, pt)
         mu = comp.mean
         p_inf = float(max(np.abs(r_l).max(initial=0.0), np.abs(r_u).max(initial=0.0)))

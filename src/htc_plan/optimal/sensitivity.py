@@ -236,7 +236,7 @@ class Predictor:
         chol, _ = factorise(free_band(banded(lay.n_full, ev.upper, lay.block), lay.n_fixed), 0.0)
         if chol is None:
             raise FloatingPointError("the sensitivity system could not be factorised")
-        newton = _Newton(lay, ev, pt, chol, (r_l, r_u, dual_residual(lay, ev, pt)))
+        newton = _Newton(lay, ev, pt, chol, (r_l, r_u, dual_residual(lay, ev)))
         zero = np.zeros_like(pt.s_l)
         st = newton.step(zero, zero)  # complementarity products kept as they are
         _, u = spline.states_and_inputs(m, (y + st.y).reshape(-1, spline.NB), grid.h)

@@ -80,7 +80,8 @@ def _window_states(zc: ca.SX, h: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
 @dataclass(frozen=True)
 class StageFunctions:
     """Evaluators over N intervals of windows Z (N×12, scaled) and parameters P (N×NPAR), as
-    windows.WindowFunctions: full(Z, P, Y, S) -> cost, grad, d, jac, upper; trial(Z, P) -> cost, d."""
+    windows.WindowFunctions: full(Z, P, Y, S) -> cost, grad, d, jac, upper, lagrangian grad;
+    trial(Z, P) -> cost, d."""
 
     full: Buffered
     trial: Buffered
@@ -118,9 +119,10 @@ def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX, f: Features) -> tuple[ca.SX, ca.S
 @lru_cache(maxsize=8)
 def stage_casadi(f: Features = DEFAULT_FEATURES) -> tuple[ca.Function, ca.Function]:
     """full(z, p, y, s, k) and trial(z, p, k) of one interval as casadi SX functions, k =
-    declaration.data(); full's last output is the upper triangle (windows.upper_pairs' order) of
-    its block of the condensed Newton matrix ∇²(cost + y·rows) + Jᵀ·diag(s)·J, formed here in
-    the compiled code with the Jacobian's sparsity, not by numpy over dense blocks."""
+    declaration.data(); full's last outputs are the upper triangle (windows.upper_pairs' order) of
+    its block of the condensed Newton matrix ∇²(cost + y·rows) + Jᵀ·diag(s)·J and the gradient
+    ∇(cost + y·rows), formed here in the compiled code with the Jacobian's sparsity, not by numpy
+    over dense blocks."""
     k = ca.SX.sym("k", NDATA)
     z = ca.SX.sym("z", WINDOW)
     p = ca.SX.sym("p", NPAR)
@@ -128,10 +130,10 @@ def stage_casadi(f: Features = DEFAULT_FEATURES) -> tuple[ca.Function, ca.Functi
     y = ca.SX.sym("y", rows.shape[0])
     s = ca.SX.sym("s", rows.shape[0])
     jac = ca.jacobian(rows, z)
-    hess = ca.hessian(cost + ca.dot(y, rows), z)[0]
+    hess, lagrangian_grad = ca.hessian(cost + ca.dot(y, rows), z)
     block = ca.triu(ca.densify(hess + ca.mtimes(jac.T, ca.mtimes(ca.diag(s), jac))))
     full = ca.Function("stage_full", [z, p, y, s, k], [cost, ca.gradient(cost, z), rows, ca.vec(ca.densify(jac)),
-                                                       block.nz[:]])
+                                                       block.nz[:], ca.densify(lagrangian_grad)])
     trial = ca.Function("stage_trial", [z, p, k], [cost, rows])
     return full, trial
 

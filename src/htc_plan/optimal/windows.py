@@ -36,7 +36,8 @@ class WindowFunctions(Protocol):
     full(Z, P, Y, S) -> cost (N, 1), grad (N, window), d (N, rows), jac (N, rows·window, each a
     column-major rows × window block), upper (N, window·(window+1)/2: the upper triangle, column
     by column as `upper_pairs`, of the window's block of the condensed Newton matrix
-    ∇²(cost + Σ Y·d) + Jᵀ·diag(S)·J); trial(Z, P) -> cost, d. Either may raise FloatingPointError."""
+    ∇²(cost + Σ Y·d) + Jᵀ·diag(S)·J), lagrangian grad (N, window: ∇(cost + Σ Y·d)); trial(Z, P)
+    -> cost, d. Either may raise FloatingPointError."""
 
     def full(self, z: np.ndarray, p: np.ndarray, y: np.ndarray, s: np.ndarray) -> list[np.ndarray]: ...
 
@@ -114,12 +115,14 @@ class Point:
 
 class Evaluation:
     """Values and derivatives at one point, in per-window arrays: f, grad, d, jac (N, rows,
-    window) and the upper triangles of the condensed Newton blocks (N, window·(window+1)/2) with
-    the point's own weights Σ = λ_l/s_l + λ_u/s_u (0 on a side without a bound, whose λ is 0)."""
+    window), the upper triangles of the condensed Newton blocks (N, window·(window+1)/2) with the
+    point's own weights Σ = λ_l/s_l + λ_u/s_u (0 on a side without a bound, whose λ is 0), and
+    the Lagrangian's gradient ∇f − Jᵀ(λ_l − λ_u) (N, window)."""
 
     def __init__(self, fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point) -> None:
         sig = pt.lam_l / pt.s_l + pt.lam_u / pt.s_u
-        cost, self.grad, self.d, jac, self.upper = fns.full(pt.y[lay.idx], par, pt.lam_u - pt.lam_l, sig)
+        cost, self.grad, self.d, jac, self.upper, self.lagrangian_grad = fns.full(
+            pt.y[lay.idx], par, pt.lam_u - pt.lam_l, sig)
         n, rows = self.d.shape
         self.f = float(cost.sum())
         self.jac = jac.reshape(n, lay.window, rows).transpose(0, 2, 1)  # (N, rows, window)
