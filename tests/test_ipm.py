@@ -155,3 +155,46 @@ def test_the_scaled_dual_test_is_what_ends_the_large_qp():
 def test_a_structure_must_tile():
     with pytest.raises(ValueError):
         ipm.Structure(block=9, window=15, fixed=6)
+
+
+def _point(s_l, lam_l, has_l):
+    """A Point of one window with bounds on the lower side where has_l (the upper side unbounded)."""
+    from htc_plan.optimal.windows import Point
+
+    s_l, lam_l, has = (np.array([v], dtype=float) for v in (s_l, lam_l, has_l))
+    return Point(np.zeros(3), np.where(has > 0, s_l, 1.0), np.ones_like(s_l), np.where(has > 0, lam_l, 0.0),
+                 np.zeros_like(s_l)), has > 0
+
+
+def test_the_safeguard_clips_only_multipliers_outside_its_band():
+    """IPOPT's safeguard keeps λ within [μ/(κ·s), κ·μ/s]: a point with every product inside is
+    returned as it is; one product below or above the band is clipped to its edge, the rest kept."""
+    from htc_plan.optimal.windows import Layout
+
+    mu, kappa = 1e-4, ipm.KAPPA_SIGMA
+    for products, clipped in (([1e-4, 3e-6, 2e-3], None), ([1e-4, 1e-16, 2e-3], 1), ([1e-4, 2e-3, 1e8], 2)):
+        s = np.array([0.5, 2.0, 0.25])
+        pt, has = _point(s, np.array(products) / s, [1, 1, 1])
+        lay = Layout.of(1, np.where(has, 0.0, -np.inf), np.full((1, 3), np.inf), ipm.Structure(1, 3, 0))
+        out = ipm._safeguarded(lay, pt, mu)
+        if clipped is None:
+            assert out is pt
+            continue
+        edge = mu / (kappa * s[clipped]) if products[clipped] < mu else kappa * mu / s[clipped]
+        expected = pt.lam_l.copy()
+        expected[0, clipped] = edge
+        assert np.array_equal(out.lam_l, expected)
+
+
+def test_the_step_to_the_boundary_ignores_sides_without_a_bound():
+    """Fraction-to-boundary lengths: a slack or multiplier that would cross zero limits the step to
+    τ of the way; a side without a bound (λ = 0 and its step 0) does not limit it."""
+    from htc_plan.optimal.windows import Layout, Point
+
+    pt, has = _point([1.0, 0.5, 1.0], [2.0, 1.0, 0.0], [1, 1, 0])
+    lay = Layout.of(1, np.where(has, 0.0, -np.inf), np.full((1, 3), np.inf), ipm.Structure(1, 3, 0))
+    newton = ipm._Newton(lay, None, pt, None, (None, None, None))
+    zero = np.zeros((1, 3))
+    st = Point(np.zeros(3), np.array([[-2.0, 0.0, 0.0]]), zero, np.array([[0.0, -4.0, 0.0]]), zero)
+    assert newton.max_steps(st, 0.99) == (pytest.approx(0.99 * 0.5), pytest.approx(0.99 * 0.25))
+    assert newton.max_steps(Point(np.zeros(3), zero, zero, zero, zero), 0.99) == (1.0, 1.0)

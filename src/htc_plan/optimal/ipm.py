@@ -84,9 +84,16 @@ class IpmResult:
 
 
 def _to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
-    """Largest step in (0, 1] keeping v + α·dv >= (1 − τ)·v (entries without a bound have dv = 0)."""
-    ratio = float(np.divide(dv, v, out=np.zeros_like(dv), where=v != 0).min())
+    """Largest step in (0, 1] keeping v + α·dv >= (1 − τ)·v, for v > 0 where dv may be non-zero
+    (slacks: 1 where there is no bound; multipliers: divided by `_nonzero`, see max_steps)."""
+    ratio = float((dv / v).min())
     return min(1.0, -tau / ratio) if ratio < 0 else 1.0
+
+
+def _nonzero(lam: np.ndarray, has: np.ndarray) -> np.ndarray:
+    """Multipliers with 1 on a side without a bound, where λ and its step are 0 (Point's invariant):
+    the divisor of _to_boundary, whose ratio is then 0 there."""
+    return np.where(has, lam, 1.0)
 
 
 class _Newton:
@@ -97,6 +104,7 @@ class _Newton:
         """residuals: the violations r_l, r_u (lay.violation) and the dual residual at pt."""
         self.lay, self.ev, self.pt, self.chol = lay, ev, pt, chol
         self.r_l, self.r_u, self.r_d = residuals
+        self._lam: tuple[np.ndarray, np.ndarray] | None = None
 
     def step(self, rc_l: np.ndarray, rc_u: np.ndarray) -> Point:
         """The step for complementarity residuals rc (s·λ − target) on each side."""
@@ -117,8 +125,10 @@ class _Newton:
     def max_steps(self, st: Point, tau: float) -> tuple[float, float]:
         """Fraction-to-boundary step lengths of the primal (slacks) and dual (multipliers) parts."""
         pt = self.pt
+        if self._lam is None:  # the multipliers as divisors, once for the predictor and corrector
+            self._lam = (_nonzero(pt.lam_l, self.lay.has_l), _nonzero(pt.lam_u, self.lay.has_u))
         ap = min(_to_boundary(pt.s_l, st.s_l, tau), _to_boundary(pt.s_u, st.s_u, tau))
-        ad = min(_to_boundary(pt.lam_l, st.lam_l, tau), _to_boundary(pt.lam_u, st.lam_u, tau))
+        ad = min(_to_boundary(self._lam[0], st.lam_l, tau), _to_boundary(self._lam[1], st.lam_u, tau))
         return ap, ad
 
 
@@ -142,6 +152,15 @@ class _Complementarity:
         return _Complementarity(float(p_l.sum() + p_u.sum()) / lay.bounds, float(np.maximum(p_l, p_u).max()))
 
     @staticmethod
+    def mean_after(lay: Layout, pt: Point, step: Point, alpha: float, beta: float) -> float:
+        """The mean product at pt.moved(step, alpha, beta), without moving the rest of the point."""
+        if not lay.bounds:
+            return 0.0
+        p_l = (pt.s_l + alpha * step.s_l) * (pt.lam_l + beta * step.lam_l)
+        p_u = (pt.s_u + alpha * step.s_u) * (pt.lam_u + beta * step.lam_u)
+        return float(p_l.sum() + p_u.sum()) / lay.bounds
+
+    @staticmethod
     def off(lay: Layout, pt: Point, mu: float) -> float:
         """The largest |s·λ − μ| over the bounds that exist."""
         def side(has: np.ndarray, s: np.ndarray, lam: np.ndarray) -> float:
@@ -151,10 +170,18 @@ class _Complementarity:
 
 
 def _safeguarded(lay: Layout, pt: Point, mu: float) -> Point:
-    """IPOPT's safeguard: multipliers within [μ/(κ·s), κ·μ/s] so that Σ = λ/s stays near μ/s²."""
+    """IPOPT's safeguard: multipliers within [μ/(κ·s), κ·μ/s] so that Σ = λ/s stays near μ/s².
+    Where every product s·λ is inside [μ/κ, κ·μ] by more than round-off, clipping changes nothing
+    and pt is returned as it is (the products are one multiplication, the bounds two divisions)."""
+    def inside(lam: np.ndarray, s: np.ndarray, has: np.ndarray) -> bool:
+        product = np.where(has, s * lam, mu)
+        return bool(product.min() > mu / KAPPA_SIGMA * (1 + 1e-9) and product.max() < KAPPA_SIGMA * mu * (1 - 1e-9))
+
     def clip(lam: np.ndarray, s: np.ndarray, has: np.ndarray) -> np.ndarray:
         return np.where(has, np.clip(lam, mu / (KAPPA_SIGMA * s), KAPPA_SIGMA * mu / s), 0.0)
 
+    if not lay.bounds or (inside(pt.lam_l, pt.s_l, lay.has_l) and inside(pt.lam_u, pt.s_u, lay.has_u)):
+        return pt
     return Point(pt.y, pt.s_l, pt.s_u, clip(pt.lam_l, pt.s_l, lay.has_l), clip(pt.lam_u, pt.s_u, lay.has_u))
 
 
@@ -223,7 +250,7 @@ def _predictor_corrector(nt: _Newton, mu: float, tol: float, infeasible: bool
     sl, su = pt.s_l * pt.lam_l, pt.s_u * pt.lam_u
     aff = nt.step(sl, su)
     ap, ad = nt.max_steps(aff, 1.0)
-    mu_aff = _Complementarity.at(lay, pt.moved(aff, ap, ad)).mean
+    mu_aff = _Complementarity.mean_after(lay, pt, aff, ap, ad)
     sigma = max(min(1.0, (mu_aff / mu) ** 3) if mu > 0 else 0.0, SIGMA_INFEASIBLE if infeasible else 0.0)
     target = max(sigma * mu, tol / 10)
     st = nt.step(sl + aff.s_l * aff.lam_l - target, su + aff.s_u * aff.lam_u - target)
