@@ -139,3 +139,32 @@ def test_blas_is_held_to_one_thread_during_a_solve_and_restored_after():
     with sole_blas_thread():
         assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
     assert [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"] == before
+
+
+@needs_cc
+def test_a_library_is_tuned_for_its_processor_and_kept_for_it_alone(tmp_path, monkeypatch):
+    """Built with NATIVE where the processor can be named, under a key naming it: another
+    processor (a cache directory shared between machines) gets its own library, and a processor
+    that cannot be named gets the portable flags."""
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    fn = stage()
+    assert compiled.processor()  # this machine's /proc/cpuinfo names it
+    assert compiled._flags() == [*compiled.FLAGS, *compiled.NATIVE]
+    compiled.compiled(fn)
+    monkeypatch.setattr(compiled, "processor", lambda: "vendor_id : Another\nflags : sse2")
+    assert compiled.compiled(fn).is_a("External")
+    assert len(list(tmp_path.glob("*.so"))) == 2
+    monkeypatch.setattr(compiled, "processor", lambda: "")
+    assert compiled._flags() == compiled.FLAGS
+
+
+@needs_cc
+def test_a_compiler_without_the_tuning_flag_builds_the_portable_library(tmp_path, monkeypatch):
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "NATIVE", ["--no-such-flag"])
+    fn = stage()
+    fast = compiled.compiled(fn)
+    assert fast.is_a("External") and len(list(tmp_path.glob("*.so"))) == 1
+    args = [np.random.default_rng(5).normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
+    for a, b in zip(fn(*args), fast(*args), strict=True):
+        assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)

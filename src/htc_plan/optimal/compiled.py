@@ -1,9 +1,10 @@
 """casadi functions as compiled C, built once and kept in a cache directory.
 
 The hash of the C source casadi generates for a function (with the compiler, its flags, the
-platform and casadi's version) is the cache key: the same function loads the library built
-before, and a changed one is built anew beside it. Where no C compiler works, or HTC_PLAN_NO_COMPILE is set, the
-function is returned as it is and casadi's virtual machine evaluates it (slower, same values).
+processor it is tuned for, the platform and casadi's version) is the cache key: the same
+function loads the library built before, and a changed one is built anew beside it. Where no C
+compiler works, or HTC_PLAN_NO_COMPILE is set, the function is returned as it is and casadi's
+virtual machine evaluates it (slower, same values).
 
 `compiled_as` skips building the function when its library is there: its key is the source of
 the code that declares it (htc_plan's model and optimal packages) with the caller's own key, so
@@ -26,6 +27,9 @@ from pathlib import Path
 import casadi as ca
 
 FLAGS = ["-O2", "-shared", "-fPIC"]
+# Tuned for this processor where it can be named (the library is cached for it alone): the stage
+# function's 12,000 evaluations of the ten-minute sequence 14.3 → 9.3 ms (benchmarks/RESULTS.md)
+NATIVE = ["-march=native"]
 COMPILE_TIMEOUT_S = 120
 
 
@@ -41,8 +45,27 @@ def _compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
+@cache
+def processor() -> str:
+    """What names this processor's instruction set (Linux: /proc/cpuinfo's model and flags), "" where
+    it cannot be told: a library built with NATIVE is kept for that processor only."""
+    try:
+        text = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
+    wanted = ("vendor_id", "model name", "flags", "features", "cpu part", "cpu architecture")
+    lines = text.split("\n\n", 1)[0].splitlines()  # the first processor's
+    return "\n".join(ln for ln in lines if ln.split(":", 1)[0].strip().lower() in wanted)
+
+
+def _flags() -> list[str]:
+    """The compiler's flags: FLAGS, with NATIVE where the processor can be named (its key says so)."""
+    return [*FLAGS, *NATIVE] if processor() else list(FLAGS)
+
+
 def _key(cc: str, *parts: str) -> str:
-    return hashlib.sha256("\n".join([*parts, cc, *FLAGS, platform.machine(), ca.__version__]).encode()).hexdigest()
+    return hashlib.sha256("\n".join([*parts, cc, *_flags(), processor(), platform.machine(),
+                                      ca.__version__]).encode()).hexdigest()
 
 
 def compiled(fn: ca.Function) -> ca.Function:
@@ -97,6 +120,15 @@ def _build(cc: str, source: str, lib: Path) -> None:
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
         src, out = Path(tmp) / "stage.c", Path(tmp) / lib.name
         src.write_text(source)
-        subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], check=True, capture_output=True,
-                       timeout=COMPILE_TIMEOUT_S)
+        flags = _flags()
+        try:
+            subprocess.run([cc, *flags, str(src), "-o", str(out), "-lm"], check=True, capture_output=True,
+                           timeout=COMPILE_TIMEOUT_S)
+        except subprocess.CalledProcessError:
+            if flags == FLAGS:
+                raise
+            # a compiler that does not know NATIVE: the portable build (under the same key: it
+            # is correct for this processor too, only not tuned)
+            subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], check=True, capture_output=True,
+                           timeout=COMPILE_TIMEOUT_S)
         os.replace(out, lib)
