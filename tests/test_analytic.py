@@ -180,22 +180,33 @@ def _wide_demand(rng: np.random.Generator, index: int) -> Problem:
     return Problem(f"wide-{index}", default_machine(), demand_from_segments(f"wide-{index}", start, axes))
 
 
-def test_repeated_steps_are_copied_as_marched():
+def test_repeated_steps_are_copied_as_marched(monkeypatch):
     """The arm's march copies a step where its inputs repeat (a plateau reached); both passes
     must give the same floats as marching every sample, on the shipped problems and on 60
-    multi-axis demands (offsets with and without restarts, joins, demands beyond the ranges)."""
+    multi-axis demands (offsets with and without restarts, joins, demands beyond the ranges),
+    and most of the shipped problems' steps are copied, not marched (their plateaus)."""
     from conftest import PROBLEMS
 
     from htc_plan.model.problem import load_problem
-    from htc_plan.planners.analytic import _reversal, arm_k
+    from htc_plan.planners import analytic
 
+    marched_steps = {False: 0, True: 0}
+    skipping = [False]
+
+    def counted(w: float, k: float, dt: float) -> float | None:
+        marched_steps[skipping[0]] += 1
+        return onset_step(w, k, dt)
+
+    monkeypatch.setattr(analytic, "onset_step", counted)
     rng = np.random.default_rng(15)
-    problems = [load_problem(f) for f in sorted(PROBLEMS.glob("*.toml"))] + [_wide_demand(rng, i) for i in range(60)]
-    copied = 0
-    for p in problems:
+    shipped = [load_problem(f) for f in sorted(PROBLEMS.glob("*.toml"))]
+    for p in shipped + [_wide_demand(rng, i) for i in range(60)]:
         g = p.demand.sample(p.demand.grid(p.rate_hz))
-        k = arm_k(g, p.machine.arm_length_m, p.machine.gravity_m_per_s2)
-        marched, skipped = _reversal(k, p.dt, skip_repeats=False), _reversal(k, p.dt)
+        k = analytic.arm_k(g, p.machine.arm_length_m, p.machine.gravity_m_per_s2)
+        skipping[0] = False
+        marched = analytic._reversal(k, p.dt, skip_repeats=False)
+        skipping[0] = True
+        skipped = analytic._reversal(k, p.dt)
         assert np.array_equal(marched[0], skipped[0]) and np.array_equal(marched[1], skipped[1]), p.name
-        copied += int(np.sum(np.diff(skipped[0]) == 0.0))
-    assert copied > 100_000  # the copies were exercised: plateaus where the speed repeats
+        if p is shipped[-1]:
+            assert marched_steps[True] < 0.4 * marched_steps[False]  # the copies were taken

@@ -141,30 +141,71 @@ def test_blas_is_held_to_one_thread_during_a_solve_and_restored_after():
     assert [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"] == before
 
 
+def _recorded(monkeypatch) -> list[list[str]]:
+    """The compiler command lines compiled.py runs, recorded (and run)."""
+    import subprocess
+
+    lines, run = [], subprocess.run
+
+    def recording(cmd, *args, **kwargs):
+        lines.append(list(cmd))
+        return run(cmd, *args, **kwargs)
+
+    monkeypatch.setattr(compiled.subprocess, "run", recording)
+    return lines
+
+
 @needs_cc
 def test_a_library_is_tuned_for_its_processor_and_kept_for_it_alone(tmp_path, monkeypatch):
     """Built with NATIVE where the processor can be named, under a key naming it: another
     processor (a cache directory shared between machines) gets its own library, and a processor
-    that cannot be named gets the portable flags."""
+    that cannot be named gets the portable flags. The tuned build's values are casadi's own, to
+    the bit (no fused multiply-adds, no vectorised reordering)."""
+    if not compiled.processor():
+        pytest.skip("this machine does not name its processor")
     monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    lines = _recorded(monkeypatch)
     fn = stage()
-    assert compiled.processor()  # this machine's /proc/cpuinfo names it
-    assert compiled._flags() == [*compiled.FLAGS, *compiled.NATIVE]
-    compiled.compiled(fn)
+    fast = compiled.compiled(fn)
+    assert len(lines) == 1 and all(flag in lines[0] for flag in compiled.NATIVE)
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        args = [rng.normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
+        for a, b in zip(fn(*args), fast(*args), strict=True):
+            assert np.array_equal(np.array(a), np.array(b))
     monkeypatch.setattr(compiled, "processor", lambda: "vendor_id : Another\nflags : sse2")
     assert compiled.compiled(fn).is_a("External")
-    assert len(list(tmp_path.glob("*.so"))) == 2
+    assert len(list(tmp_path.glob("*.so"))) == 2 and len(lines) == 2
     monkeypatch.setattr(compiled, "processor", lambda: "")
     assert compiled._flags() == compiled.FLAGS
 
 
 @needs_cc
-def test_a_compiler_without_the_tuning_flag_builds_the_portable_library(tmp_path, monkeypatch):
+def test_a_compiler_without_the_tuning_flags_builds_the_portable_library(tmp_path, monkeypatch):
+    """A compiler that rejects a tuning flag builds the portable library (kept, under the tuned
+    key); a failure that is not the flags' (here: the compiler killed) keeps no library, so the
+    next run tries again."""
+    import subprocess
+
     monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "processor", lambda: "vendor_id : Some\nflags : sse2")
     monkeypatch.setattr(compiled, "NATIVE", ["--no-such-flag"])
+    lines = _recorded(monkeypatch)
     fn = stage()
     fast = compiled.compiled(fn)
     assert fast.is_a("External") and len(list(tmp_path.glob("*.so"))) == 1
+    assert "--no-such-flag" in lines[0] and lines[1][1:4] == compiled.FLAGS
     args = [np.random.default_rng(5).normal(size=fn.nnz_in(i)) for i in range(fn.n_in())]
     for a, b in zip(fn(*args), fast(*args), strict=True):
         assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
+
+    run = subprocess.run
+
+    def killed(cmd, *args, **kwargs):  # the tuned build killed; the portable one would work
+        if "--no-such-flag" in cmd:
+            raise subprocess.CalledProcessError(-9, cmd, b"", b"cc: fatal error: Killed signal terminated program")
+        return run(cmd, *args, **kwargs)
+
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path / "other"))
+    monkeypatch.setattr(compiled.subprocess, "run", killed)
+    assert compiled.compiled(fn) is fn and not list((tmp_path / "other").glob("*.so"))

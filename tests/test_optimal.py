@@ -94,19 +94,22 @@ def test_limits_hold_at_200_hz_on_random_demands(start, level, onset, hold):
     assert judge_plan(plan) == [], [str(f) for f in judge_plan(plan)]
 
 
-def test_the_command_judges_the_optimal_plan_by_the_verification_that_chose_it(tmp_path):
+def test_the_command_judges_the_optimal_plan_by_the_verification_that_chose_it(monkeypatch):
     """The optimal planner verifies the plan it keeps (to choose it) and hands that judgement on
     with it: the command's outcome is that verification, equal to verifying the plan afresh, on a
-    plan that keeps its limits and on one that breaks them (exceeds-12gx: a demand beyond Gx's range)."""
+    plan that keeps its limits and on one that breaks one (exceeds-12gx without the re-solves
+    with tightened limits: its Gx range broken between the solver's nodes)."""
     from conftest import PROBLEMS
 
     from htc_plan.cli import run_planner
     from htc_plan.model.problem import load_problem
+    from htc_plan.optimal import planner
 
-    for name in ("paper-verification", "exceeds-12gx"):
+    for name, rounds, ok in (("paper-verification", planner.TIGHTEN_ROUNDS, True), ("exceeds-12gx", 0, False)):
+        monkeypatch.setattr(planner, "TIGHTEN_ROUNDS", rounds)
         problem = load_problem(PROBLEMS / f"{name}.toml")
         handed = []
         run = run_planner(problem, "optimal", (), False, None, handed.append)
         assert len(handed) == 1 and handed[0].plan is run.plan
-        assert run.verification is handed[0].verification
+        assert run.verification is handed[0].verification and run.verification.ok is ok, name
         assert repr(run.verification) == repr(verify(run.plan, problem.machine)), name  # NaN tolerances too

@@ -65,6 +65,16 @@ def test_csv_pieces_join_to_the_whole_table(rows):
     assert csv_rows(table).count(b"\n") == 50
 
 
+def test_a_nan_in_a_later_piece_sends_the_whole_table_to_savetxt():
+    """The NaN fallback is decided on the whole table, not piece by piece: one format for every row."""
+    table = np.random.default_rng(3).standard_normal((3000, 3))
+    table[2500, 1] = np.nan
+    buf = io.StringIO()
+    np.savetxt(buf, table, delimiter=",", fmt="%.17g")
+    pieces = list(csv_chunks(table, 1000))
+    assert len(pieces) == 1 and pieces[0].decode() == buf.getvalue()
+
+
 def test_a_write_interrupted_between_pieces_leaves_the_earlier_file(tmp_path):
     """plan.csv is written piece by piece: a piece that fails (or an interrupt) leaves the file
     before it as it was, and no temporary file beside it."""

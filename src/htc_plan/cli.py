@@ -293,7 +293,7 @@ def run_planner(problem: Problem, method: str, findings: tuple, verbose: bool,  
         from .planners.base import failed_plan
 
         plan = failed_plan(problem, method, exc)
-    if solved and solved[-1].plan is plan:  # the optimal planner verified this plan to choose it
+    if solved and getattr(solved[-1], "plan", None) is plan:  # the optimal planner verified this plan to choose it
         result = Outcome(plan, solved[-1].verification, tuple(findings))
     else:
         result = outcome(plan, problem.machine, findings)

@@ -27,9 +27,11 @@ from pathlib import Path
 import casadi as ca
 
 FLAGS = ["-O2", "-shared", "-fPIC"]
-# Tuned for this processor where it can be named (the library is cached for it alone): the stage
-# function's 12,000 evaluations of the ten-minute sequence 14.3 → 9.3 ms (benchmarks/RESULTS.md)
-NATIVE = ["-march=native"]
+# Tuned for this processor where it can be named (the library is cached for it alone), and kept
+# to the portable build's values: no fused multiply-adds, no vectorised reordering, so that a plan
+# does not depend on the machine that compiled it (the stage function's 12,000 evaluations of the
+# ten-minute sequence 13.9 → 10.3 ms; with both 8.7 ms, at round-off; benchmarks/RESULTS.md)
+NATIVE = ["-march=native", "-ffp-contract=off", "-fno-tree-vectorize", "-fno-tree-slp-vectorize"]
 COMPILE_TIMEOUT_S = 120
 
 
@@ -124,11 +126,12 @@ def _build(cc: str, source: str, lib: Path) -> None:
         try:
             subprocess.run([cc, *flags, str(src), "-o", str(out), "-lm"], check=True, capture_output=True,
                            timeout=COMPILE_TIMEOUT_S)
-        except subprocess.CalledProcessError:
-            if flags == FLAGS:
-                raise
-            # a compiler that does not know NATIVE: the portable build (under the same key: it
-            # is correct for this processor too, only not tuned)
+        except subprocess.CalledProcessError as exc:
+            said = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else str(exc.stderr)
+            if flags == FLAGS or not any(flag.lstrip("-").split("=")[0] in said for flag in NATIVE):
+                raise  # not the tuning flags' fault (a failure that may pass next time: no portable library kept)
+            # a compiler that does not know NATIVE: the portable build, under the same key (the
+            # same values, only not tuned)
             subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], check=True, capture_output=True,
                            timeout=COMPILE_TIMEOUT_S)
         os.replace(out, lib)
