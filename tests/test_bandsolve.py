@@ -44,6 +44,24 @@ def test_the_factor_is_scipys():
     assert np.array_equal(solve(c, b), cho_solve_banded((c, False), b))
 
 
+def test_the_regularised_factor_leaves_its_matrix_and_is_the_same_in_place():
+    """windows.factorise factorises a Fortran-ordered copy in place: the matrix handed to it is
+    unchanged (it is tried again with a larger δ where a factorisation fails), and the factor is
+    the one of a plain copy; an indefinite matrix is regularised to the δ that works."""
+    from htc_plan.optimal.windows import factorise
+
+    _, ab = random_band(90, 5, 30.0, 8)
+    kept = ab.copy()
+    c, delta = factorise(ab, 0.0)
+    assert delta == 0.0 and np.array_equal(ab, kept) and np.array_equal(c, cholesky(ab.copy()))
+    _, bad = random_band(40, 3, -10.0, 7)
+    kept = bad.copy()
+    c, delta = factorise(bad, 0.0)
+    shifted = bad.copy()
+    shifted[-1] += delta
+    assert delta > 0.0 and np.array_equal(bad, kept) and np.array_equal(c, cholesky(shifted))
+
+
 def test_an_indefinite_matrix_is_refused():
     _, ab = random_band(40, 3, -10.0, 7)
     with pytest.raises(NotPositiveDefinite):

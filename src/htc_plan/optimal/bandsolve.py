@@ -58,10 +58,11 @@ def lapack() -> ModuleType:
     return module
 
 
-def cholesky(ab: np.ndarray) -> np.ndarray:
+def cholesky(ab: np.ndarray, overwrite: bool = False) -> np.ndarray:
     """The upper Cholesky factor U (UᵀU = A) of the symmetric positive definite A in upper banded
-    storage ab (u + 1, n), in the same storage; raises NotPositiveDefinite where A is not."""
-    c, info = lapack().dpbtrf(np.asarray(ab, dtype=float), lower=0)
+    storage ab (u + 1, n), in the same storage; raises NotPositiveDefinite where A is not. With
+    overwrite, a Fortran-ordered float ab is factorised in place (no copy; its contents are lost)."""
+    c, info = lapack().dpbtrf(np.asarray(ab, dtype=float), lower=0, overwrite_ab=int(overwrite))
     if info > 0:
         raise NotPositiveDefinite(f"leading minor {info} is not positive definite")
     if info < 0:

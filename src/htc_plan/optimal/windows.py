@@ -153,10 +153,10 @@ def factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, flo
     """Banded Cholesky of ab + δ·I with the smallest δ of IPOPT's sequence that works."""
     delta = 0.0
     while delta <= DELTA_MAX:
-        band = ab.copy()
+        band = np.array(ab, order="F")  # LAPACK's order, factorised in place: one copy, not two
         band[-1] += delta
         try:
-            return cholesky(band), delta
+            return cholesky(band, overwrite=True), delta
         except ValueError:  # NotPositiveDefinite, or a matrix with a NaN
             delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
     return None, delta
