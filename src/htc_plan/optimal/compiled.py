@@ -122,16 +122,19 @@ def _build(cc: str, source: str, lib: Path) -> None:
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
         src, out = Path(tmp) / "stage.c", Path(tmp) / lib.name
         src.write_text(source)
-        flags = _flags()
-        try:
+
+        def compile_with(flags: list[str]) -> None:
             subprocess.run([cc, *flags, str(src), "-o", str(out), "-lm"], check=True, capture_output=True,
                            timeout=COMPILE_TIMEOUT_S)
+
+        flags = _flags()
+        try:
+            compile_with(flags)
         except subprocess.CalledProcessError as exc:
             said = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else str(exc.stderr)
             if flags == FLAGS or not any(flag.lstrip("-").split("=")[0] in said for flag in NATIVE):
                 raise  # not the tuning flags' fault (a failure that may pass next time: no portable library kept)
             # a compiler that does not know NATIVE: the portable build, under the same key (the
             # same values, only not tuned)
-            subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], check=True, capture_output=True,
-                           timeout=COMPILE_TIMEOUT_S)
+            compile_with(FLAGS)
         os.replace(out, lib)

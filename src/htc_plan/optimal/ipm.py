@@ -28,7 +28,7 @@ import numpy as np
 from .bandsolve import solve as banded_solve
 from .restoration import restore
 from .status import SolverStatus
-from .windows import Evaluation, Layout, Point, Structure, WindowFunctions, banded, factorise, free_band, start_point
+from .windows import Evaluation, Layout, Point, Structure, WindowFunctions, factorise, start_point
 
 __all__ = ["IpmResult", "Iterate", "Structure", "WindowFunctions", "solve"]
 
@@ -331,7 +331,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
                 mu_fixed = max(tol / 10, min(KAPPA_MU * mu_fixed, mu_fixed**THETA_MU))
                 barrier_error = max(p_inf, d_inf / scale, _Complementarity.off(lay, pt, mu_fixed) / scale)
                 filt = _Filter()
-        ab = free_band(banded(lay.n_full, ev.upper, lay.block), lay.n_fixed)
+        ab = lay.free_band(ev.upper)
         chol, delta = factorise(ab, delta)
         if chol is None:
             status = SolverStatus.REGULARISATION_FAILED

@@ -7,7 +7,7 @@ import numpy as np
 
 from .bandsolve import cholesky, solve
 from .status import SolverStatus
-from .windows import Evaluation, Layout, Point, WindowFunctions, banded, free_band, start_point, upper
+from .windows import Evaluation, Layout, Point, WindowFunctions, start_point, upper
 
 ARMIJO = 1e-4
 MAX_BACKTRACKS = 30
@@ -52,7 +52,7 @@ def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: f
                 return SolverStatus.INFEASIBLE if broken > INFEASIBLE else SolverStatus.LINE_SEARCH_FAILED
             # Gauss-Newton: JᵀJ of the broken rows
             blocks = np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * active[:, :, None])
-            ab = free_band(banded(lay.n_full, upper(blocks), lay.block), lay.n_fixed)
+            ab = lay.free_band(upper(blocks))
             ab[-1] += RESTORE_DELTA * max(1.0, float(ab[-1].max(initial=0.0)))
             dy = np.zeros(lay.n_full)
             dy[lay.n_fixed:] = solve(cholesky(ab), -grad)

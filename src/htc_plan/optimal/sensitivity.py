@@ -46,7 +46,7 @@ from .declaration import bounds, data, declared
 from .grid import dense, rollout
 from .ipm import _Newton, dual_residual
 from .planner import Solved, plan_optimal, terms_of
-from .windows import Evaluation, Layout, Point, banded, factorise, free_band
+from .windows import Evaluation, Layout, Point, factorise
 
 SHARE = 0.1  # the default change of a limit: 10 % more of it
 SIGNIFICANT = 1e-4  # a limit whose predicted change of the objective exceeds this share of it is listed
@@ -233,7 +233,7 @@ class Predictor:
                    np.where(lay.has_u, self.lam_high / ratio, 0.0))
         ev = Evaluation(self.functions(m), lay, solved.task.par, pt)
         r_l, r_u = lay.violation(ev.d, pt.s_l, pt.s_u)
-        chol, _ = factorise(free_band(banded(lay.n_full, ev.upper, lay.block), lay.n_fixed), 0.0)
+        chol, _ = factorise(lay.free_band(ev.upper), 0.0)
         if chol is None:
             raise FloatingPointError("the sensitivity system could not be factorised")
         newton = _Newton(lay, ev, pt, chol, (r_l, r_u, dual_residual(lay, ev)))

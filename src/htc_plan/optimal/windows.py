@@ -94,6 +94,11 @@ class Layout:
             out[a: a + b * n].reshape(n, b)[:] += per_window[:, a: a + b]
         return out
 
+    def free_band(self, upper_blocks: np.ndarray) -> np.ndarray:
+        """The banded Newton matrix of the free variables (`banded`, then `free_band`) from the
+        windows' upper triangles (N, window·(window+1)/2)."""
+        return free_band(banded(self.n_full, upper_blocks, self.block), self.n_fixed)
+
     def violation(self, d: np.ndarray, s_l: np.ndarray, s_u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residuals of d − lo = s_l and hi − d = s_u (0 where there is no bound)."""
         return np.where(self.has_l, d - self.lo - s_l, 0.0), np.where(self.has_u, self.hi - d - s_u, 0.0)

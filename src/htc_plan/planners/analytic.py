@@ -93,6 +93,12 @@ def repeat_ends(*columns: np.ndarray) -> list[int]:
     return np.minimum.accumulate(np.where(change, np.arange(n), n)[::-1])[::-1].tolist()
 
 
+def _repeat_last(m: int, *lists: list) -> None:
+    """Each list's last entry appended m times more: a repeated step, copied."""
+    for values in lists:
+        values += [values[-1]] * m
+
+
 def _march(k: np.ndarray, dt: float, skip_repeats: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """March 6.8 through k; where no real root exists, restart at the quasi-static speed k^¼
     with zero acceleration (the one exact state there). Returns speed, acceleration, restarts.
@@ -108,9 +114,7 @@ def _march(k: np.ndarray, dt: float, skip_repeats: bool = True) -> tuple[np.ndar
         ki = ks[i]
         if ends is not None and i >= 2 and w[-1] == w[-2] and ki == ks[i - 1]:
             m = ends[i] + 1 - i
-            w += [w[-1]] * m
-            a += [a[-1]] * m
-            reset += [reset[-1]] * m
+            _repeat_last(m, w, a, reset)
             i += m
             continue
         acc = onset_step(w[-1], ki, dt)
@@ -208,9 +212,7 @@ def _reversal(k: np.ndarray, dt: float, skip_repeats: bool = True) -> tuple[np.n
         if (ends is not None and simple and i >= 2 and w[-1] == w[-2] and on_b[-1] == on_b[-2]
                 and ends[i - 1] >= i):
             m = ends[i] + 1 - i
-            w += [w[-1]] * m
-            a += [a[-1]] * m
-            on_b += [on_b[-1]] * m
+            _repeat_last(m, w, a, on_b)
             i += m - 1
             continue
         simple = True
