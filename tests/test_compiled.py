@@ -209,3 +209,37 @@ def test_a_compiler_without_the_tuning_flags_builds_the_portable_library(tmp_pat
     monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path / "other"))
     monkeypatch.setattr(compiled.subprocess, "run", killed)
     assert compiled.compiled(fn) is fn and not list((tmp_path / "other").glob("*.so"))
+
+
+@needs_cc
+def test_a_new_build_removes_the_same_functions_unused_libraries(tmp_path, monkeypatch):
+    """Building a function removes its other libraries unused for STALE_AFTER_DAYS (an older
+    version's, another processor's) and keeps those used since and every other function's; loading
+    a library marks it used, at most once a day."""
+    import os
+    import time
+
+    monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
+    fn = stage()
+    now = time.time()
+
+    def aged(name: str, days: float):
+        lib = tmp_path / name
+        lib.write_bytes(b"not a library")
+        os.utime(lib, (now - days * 86400, now - days * 86400))
+        return lib
+
+    stale = aged(f"{fn.name()}-0000000000000000aaaa.so", compiled.STALE_AFTER_DAYS + 1)
+    recent = aged(f"{fn.name()}-0000000000000000bbbb.so", compiled.STALE_AFTER_DAYS - 1)
+    other = aged("another_function-0000000000000000cccc.so", compiled.STALE_AFTER_DAYS + 1)
+    assert compiled.compiled(fn).is_a("External")
+    built = set(tmp_path.glob("*.so")) - {recent, other}
+    assert len(built) == 1 and not stale.exists() and recent.exists() and other.exists()
+
+    (lib,) = built
+    os.utime(lib, (now - 5 * 86400, now - 5 * 86400))
+    assert compiled.compiled(fn).is_a("External")  # loaded, not built: marked used
+    assert lib.stat().st_mtime > now - 60 and recent.exists()
+    os.utime(lib, (now - 3600, now - 3600))
+    compiled.compiled(fn)
+    assert abs(lib.stat().st_mtime - (now - 3600)) < 1  # used within the day: left as it is

@@ -10,6 +10,11 @@ virtual machine evaluates it (slower, same values).
 the code that declares it (htc_plan's model and optimal packages) with the caller's own key, so
 that a command which plans once does not spend ~30 ms building and generating a function only to
 find it compiled.
+
+A library is marked as used (its modification time) when it is loaded, at most once a day; when
+a function is built anew, the libraries of the same function not used for STALE_AFTER_DAYS are
+removed (those of an older htc_plan, an earlier processor or compiler), so the cache does not
+grow with every version.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import time
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
@@ -33,6 +39,8 @@ FLAGS = ["-O2", "-shared", "-fPIC"]
 # ten-minute sequence 13.9 → 10.3 ms; with both 8.7 ms, at round-off; benchmarks/RESULTS.md)
 NATIVE = ["-march=native", "-ffp-contract=off", "-fno-tree-vectorize", "-fno-tree-slp-vectorize"]
 COMPILE_TIMEOUT_S = 120
+STALE_AFTER_DAYS = 30
+_DAY_S = 86400.0
 
 
 def cache_dir() -> Path:
@@ -55,7 +63,8 @@ def processor() -> str:
         text = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
     except OSError:
         return ""
-    wanted = ("vendor_id", "model name", "flags", "features", "cpu part", "cpu architecture")
+    wanted = ("vendor_id", "model name", "flags", "features", "cpu implementer", "cpu variant", "cpu part",
+              "cpu architecture")
     lines = text.split("\n\n", 1)[0].splitlines()  # the first processor's
     return "\n".join(ln for ln in lines if ln.split(":", 1)[0].strip().lower() in wanted)
 
@@ -99,15 +108,41 @@ def compiled_as(name: str, key: str, build: Callable[[], ca.Function]) -> ca.Fun
     lib = cache_dir() / f"{name}-{_key(cc, _declaring_source(), name, key)[:20]}.so"
     if lib.exists():
         try:
-            return ca.external(name, str(lib))
+            loaded = ca.external(name, str(lib))
+            _mark_used(lib)
+            return loaded
         except RuntimeError:  # unreadable or from elsewhere: build it again below
             pass
     fn = build()
     try:
         _build(cc, _source(fn), lib)
-        return ca.external(name, str(lib))
+        loaded = ca.external(name, str(lib))
     except (OSError, RuntimeError, subprocess.SubprocessError):
         return fn
+    _prune(lib, name)
+    return loaded
+
+
+def _mark_used(lib: Path) -> None:
+    """Set lib's modification time to now where it is more than a day old (its last use, as far
+    as pruning is concerned); a cache that cannot be written is left as it is."""
+    try:
+        if os.stat(lib).st_mtime < time.time() - _DAY_S:
+            os.utime(lib)
+    except OSError:
+        pass
+
+
+def _prune(kept: Path, name: str) -> None:
+    """Remove the cached libraries of the function name, other than kept, unused (unmodified) for
+    STALE_AFTER_DAYS days."""
+    oldest = time.time() - STALE_AFTER_DAYS * _DAY_S
+    for other in kept.parent.glob(f"{name}-*.so"):
+        try:
+            if other != kept and other.stat().st_mtime < oldest:
+                other.unlink()
+        except OSError:  # removed meanwhile, or not ours to remove
+            pass
 
 
 def _source(fn: ca.Function) -> str:
