@@ -151,7 +151,7 @@ def _recorded(monkeypatch) -> list[list[str]]:
         lines.append(list(cmd))
         return run(cmd, *args, **kwargs)
 
-    monkeypatch.setattr(compiled.subprocess, "run", recording)
+    monkeypatch.setattr(subprocess, "run", recording)
     return lines
 
 
@@ -207,7 +207,7 @@ def test_a_compiler_without_the_tuning_flags_builds_the_portable_library(tmp_pat
         return run(cmd, *args, **kwargs)
 
     monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path / "other"))
-    monkeypatch.setattr(compiled.subprocess, "run", killed)
+    monkeypatch.setattr(subprocess, "run", killed)
     assert compiled.compiled(fn) is fn and not list((tmp_path / "other").glob("*.so"))
 
 

@@ -12,7 +12,7 @@ from htc_plan.model.plan import csv_chunks, csv_rows
 from htc_plan.output.files import write_atomic
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-HEAVY = ("matplotlib", "casadi", "scipy.special", "scipy.linalg", "numpy.ma")  # numpy.ma: np.unique imports it
+HEAVY = ("matplotlib", "casadi", "scipy.special", "scipy.linalg", "numpy.ma", "ruckig")  # numpy.ma: np.unique imports
 
 
 def imported_after(code: str) -> set[str]:
@@ -34,7 +34,8 @@ def test_check_imports_no_heavy_module():
 
 def test_plan_without_figures_imports_neither_matplotlib_nor_scipy_special(tmp_path):
     """The analytic planner (its default arm mode) needs neither; the optimal one needs casadi, and
-    LAPACK's banded Cholesky without the scipy.linalg package (optimal/bandsolve.py)."""
+    LAPACK's banded Cholesky without the scipy.linalg package (optimal/bandsolve.py); neither needs
+    ruckig (the limited planner's, and its warm start's, only)."""
     problem = str(PROBLEMS / "paper-verification.toml")
     code = ("import contextlib, io, htc_plan.cli as c\nwith contextlib.redirect_stdout(io.StringIO()):\n"
             f"    c.main(['plan', {problem!r}, '--method', 'analytic', '--out', {str(tmp_path)!r}])")

@@ -23,7 +23,6 @@ import hashlib
 import os
 import platform
 import shutil
-import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -113,6 +112,8 @@ def compiled_as(name: str, key: str, build: Callable[[], ca.Function]) -> ca.Fun
             return loaded
         except RuntimeError:  # unreadable or from elsewhere: build it again below
             pass
+    import subprocess  # only to build
+
     fn = build()
     try:
         _build(cc, _source(fn), lib)
@@ -153,6 +154,8 @@ def _source(fn: ca.Function) -> str:
 
 def _build(cc: str, source: str, lib: Path) -> None:
     """Compile source into lib, atomically (a concurrent run sees the whole library or none)."""
+    import subprocess
+
     lib.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
         src, out = Path(tmp) / "stage.c", Path(tmp) / lib.name

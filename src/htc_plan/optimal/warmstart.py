@@ -9,7 +9,6 @@ from ..model.machine import Machine
 from ..model.plan import Plan, achieved_g
 from ..model.problem import Problem, WarmStart
 from ..planners.analytic import pitch_angle, plan_analytic, roll_angle
-from ..planners.limited import plan_limited
 from .declaration import NX, PITCH, ROLL, limits
 from .grid import Grid
 
@@ -81,5 +80,7 @@ def named_guess(problem: Problem, grid: Grid, name: WarmStart) -> tuple[np.ndarr
     if name is WarmStart.QUASI_STATIC:
         return guess_from_states(m, grid, quasi_static(m, problem.demand.sample(grid.nodes), problem.point_m))
     if name is WarmStart.LIMITED:
+        from ..planners.limited import plan_limited  # ruckig, only for this warm start
+
         return guess_from_plan(m, grid, plan_limited(problem))
     return guess_from_plan(m, grid, plan_analytic(problem, judged=False))
