@@ -66,6 +66,18 @@ def test_csv_pieces_join_to_the_whole_table(rows):
     assert csv_rows(table).count(b"\n") == 50
 
 
+@pytest.mark.parametrize("width", [1, 2, 31])
+def test_csv_lines_are_orjsons_rows(width):
+    """Each line is orjson's text of that row's values joined by commas, for any number of columns
+    (the lines are cut at every width-th comma of the piece's values)."""
+    import orjson
+
+    table = np.random.default_rng(width).standard_normal((40, width)) * 10.0 ** np.arange(width)
+    table[3] = -0.0
+    lines = csv_rows(table).decode().splitlines()
+    assert lines == [orjson.dumps(row.tolist()).decode()[1:-1] for row in table]
+
+
 def test_a_nan_in_a_later_piece_sends_the_whole_table_to_savetxt():
     """The NaN fallback is decided on the whole table, not piece by piece: one format for every row."""
     table = np.random.default_rng(3).standard_normal((3000, 3))

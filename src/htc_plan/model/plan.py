@@ -104,9 +104,15 @@ def csv_chunks(table: np.ndarray, rows: int = CSV_CHUNK_ROWS) -> Iterator[bytes]
         return
     import orjson
 
+    width = table.shape[1]
     for start in range(0, len(table), rows):
-        nested = orjson.dumps(table[start: start + rows], option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
-        yield nested[2:-2].replace(b"],[", b"\n") + b"\n"
+        # the piece's values as one list, b"[a,b,c,d]", its every width-th comma made a line's end
+        # (a float's text has no comma): half the time of a nested list's b"],[" replaced
+        text = bytearray(orjson.dumps(table[start: start + rows].reshape(-1), option=orjson.OPT_SERIALIZE_NUMPY))
+        chars = np.frombuffer(text, dtype=np.uint8)
+        chars[np.flatnonzero(chars == ord(","))[width - 1:: width]] = ord("\n")
+        text[-1] = ord("\n")  # the closing bracket
+        yield bytes(memoryview(text)[1:])
 
 
 def csv_rows(table: np.ndarray) -> bytes:
