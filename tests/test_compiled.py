@@ -231,7 +231,7 @@ def test_a_new_build_removes_the_same_functions_unused_libraries(tmp_path, monke
 
     stale = aged(f"{fn.name()}-0000000000000000aaaa.so", compiled.STALE_AFTER_DAYS + 1)
     recent = aged(f"{fn.name()}-0000000000000000bbbb.so", compiled.STALE_AFTER_DAYS - 1)
-    other = aged("another_function-0000000000000000cccc.so", compiled.STALE_AFTER_DAYS + 1)
+    other = aged(f"{fn.name()}x-0000000000000000cccc.so", compiled.STALE_AFTER_DAYS + 1)  # another name
     assert compiled.compiled(fn).is_a("External")
     built = set(tmp_path.glob("*.so")) - {recent, other}
     assert len(built) == 1 and not stale.exists() and recent.exists() and other.exists()

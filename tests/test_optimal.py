@@ -113,3 +113,14 @@ def test_the_command_judges_the_optimal_plan_by_the_verification_that_chose_it(m
         assert len(handed) == 1 and handed[0].plan is run.plan
         assert run.verification is handed[0].verification and run.verification.ok is ok, name
         assert repr(run.verification) == repr(verify(run.plan, problem.machine)), name  # NaN tolerances too
+
+
+def test_each_named_warm_start_leads_to_a_plan_that_keeps_every_limit(short_problem):
+    """The analytic, limited (ruckig) and quasi-static first guesses each start a solve that
+    succeeds and keeps every limit on the 200 Hz grid, judged by the independent checker too."""
+    from htc_plan.model.problem import WarmStart
+
+    for start in WarmStart:
+        plan = plan_optimal(short_problem.with_settings(warm_start=start))
+        assert plan.solver.success, start
+        assert verify(plan, M).ok and judge_plan(plan) == [], start

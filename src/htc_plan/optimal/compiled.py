@@ -12,9 +12,10 @@ that a command which plans once does not spend ~30 ms building and generating a 
 find it compiled.
 
 A library is marked as used (its modification time) when it is loaded, at most once a day; when
-a function is built anew, the libraries of the same function not used for STALE_AFTER_DAYS are
-removed (those of an older htc_plan, an earlier processor or compiler), so the cache does not
-grow with every version.
+a function is built anew, any other library of the same function not used for STALE_AFTER_DAYS
+is removed (an older htc_plan's, another processor's or compiler's, another machine's in a shared
+cache: one still wanted is only built again), so the cache does not grow with every version. A
+library that cannot be marked (another user's, in a shared cache) may be removed although used.
 """
 
 from __future__ import annotations
