@@ -193,6 +193,25 @@ TRACK_STEPS = 3.0  # control intervals per time constant: a discrete tracker nee
 TRACK_SHARE = 0.95  # share of each joint limit the tracking may use
 
 
+def _clipped(j: float, a: float, h: float, amax: float, jmax: float) -> float:
+    """j held to ±jmax and to the jerk that takes a to ±amax in one step h: min(jmax, (amax − a)/h,
+    max(−jmax, (−amax − a)/h, j)), written out (builtin min and max, as fast, take their first of
+    equal values: so does this, down to the sign of a zero)."""
+    low = -jmax
+    t = (-amax - a) / h
+    if t > low:
+        low = t
+    if j > low:
+        low = j
+    high = jmax
+    t = (amax - a) / h
+    if t < high:
+        high = t
+    if low < high:
+        high = low
+    return high
+
+
 def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     """Scaled coefficients (N+3, 3) of splines that follow node states x (N+1, 8) from x[0], with
     values clipped into the joint ranges and jerks and accelerations inside the joint limits:
@@ -212,11 +231,12 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     v, a = float(x[0, 0]), float(x[0, 1])  # the start as it is: it fixes the first knots
     col = [v - a * h / 2, v + a * h / 2]
     kp, kd = 1.0 / tc**2, 2.0 / tc
-    for k in range(n):
-        j = (ref_a[k + 1] - ref_a[k]) / h + kp * (ref_v[k] - v) + kd * (ref_a[k] - a)
-        j = min(jmax, (amax - a) / h, max(-jmax, (-amax - a) / h, j))
-        col.append(2 * col[-1] - col[-2] + h * h * j)
-        v, a = v + h * a + h * h * j / 2, a + h * j
+    hh, c0, c1 = h * h, col[0], col[1]
+    for k in range(n):  # the loop of a sequential clipped tracker, its locals unrolled (bitwise the same)
+        j = _clipped((ref_a[k + 1] - ref_a[k]) / h + kp * (ref_v[k] - v) + kd * (ref_a[k] - a), a, h, amax, jmax)
+        c0, c1 = c1, 2 * c1 - c0 + hh * j
+        col.append(c1)
+        v, a = v + h * a + hh * j / 2, a + h * j
     c[1:, 0], c[0, 0] = col, col[0]
     # roll and pitch: angle, rate and acceleration under jerk (third order)
     k1, k2, k3 = 3.0 / tc, 3.0 / tc**2, 1.0 / tc**3
@@ -227,11 +247,12 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
         ref_p, ref_r, ref_a = np.clip(x[:, pc], low, high).tolist(), x[:, rc].tolist(), x[:, ac].tolist()
         p, r, a = (float(v) for v in x[0, list(chain)])  # the start as it is
         col = _cubic_triple(np.array([p, r, a]), h).tolist()
+        h3, (c0, c1, c2) = h**3, col
         for k in range(n):
-            j = ((ref_a[k + 1] - ref_a[k]) / h + k1 * (ref_a[k] - a) + k2 * (ref_r[k] - r)
-                 + k3 * (ref_p[k] - p))
-            j = min(jmax, (amax - a) / h, max(-jmax, (-amax - a) / h, j))
-            col.append(h**3 * j + 3 * col[-1] - 3 * col[-2] + col[-3])
-            p, r, a = p + h * r + h * h * a / 2 + h**3 * j / 6, r + h * a + h * h * j / 2, a + h * j
+            j = _clipped((ref_a[k + 1] - ref_a[k]) / h + k1 * (ref_a[k] - a) + k2 * (ref_r[k] - r)
+                         + k3 * (ref_p[k] - p), a, h, amax, jmax)
+            c0, c1, c2 = c1, c2, h3 * j + 3 * c2 - 3 * c1 + c0
+            col.append(c2)
+            p, r, a = p + h * r + hh * a / 2 + h3 * j / 6, r + h * a + hh * j / 2, a + h * j
         c[:, cj] = col
     return c / coefficient_scale(m)
