@@ -61,6 +61,23 @@ def test_a_steady_spin_has_no_cross_coupling_and_a_g_gradient(tmp_path):
     assert v.measure("|omega|").peak == pytest.approx(plan.column("psi_d").max(), rel=1e-6)
 
 
+def test_a_plans_cabin_motion_is_computed_once_and_read_only(short_problem):
+    """Plan.motion is cabin_motion of its joints, computed on first use and then the same arrays
+    for every reader (read-only, so that none can change another's); a changed plan has its own."""
+    from dataclasses import replace
+
+    from htc_plan.planners.analytic import plan_analytic
+
+    plan = plan_analytic(short_problem)
+    motion = plan.motion
+    assert motion is plan.motion and motion.keys() == cabin_motion(plan.joints).keys()
+    assert all(np.array_equal(v, cabin_motion(plan.joints)[k]) for k, v in motion.items())
+    with pytest.raises(ValueError):
+        motion["omega_x"][0] = 1.0
+    other = replace(plan, joints=plan.joints * 0.5)
+    assert not np.array_equal(other.motion["omega_x"], motion["omega_x"])
+
+
 def test_a_demand_at_the_heart_is_tracked_there(tmp_path):
     """[demand] point = "heart": the plan's gx, gy, gz are G at the heart and track the demand;
     the CSV carries G at every named point and the cabin's motion; summary.json says so."""

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.machine import AXES, Machine
-from ..model.plan import JOINT_COLUMNS, Plan, achieved_g, cabin_motion
+from ..model.plan import JOINT_COLUMNS, Plan, achieved_g
 
 # A limit binds where the plan comes within 1 % of its bound (at least 0.01 of the limit's unit):
 # one rule for every limit. Not tighter: where the optimal planner re-solves with a limit
@@ -238,7 +238,7 @@ def verify(plan: Plan, machine: Machine) -> Verification:
     checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf))
     cab = machine.cabin
     if cab.max_rate is not None or cab.max_coupled is not None:
-        motion = cabin_motion(plan.joints)
+        motion = plan.motion
         for name, key, unit, limit in (("cabin.rate", "omega", "rad/s", cab.max_rate),
                                        ("cabin.coupled", "coupled", "rad/s²", cab.max_coupled)):
             if limit is not None:

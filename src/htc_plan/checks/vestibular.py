@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.plan import Plan, cabin_motion
+from ..model.plan import Plan
 from ..model.problem import VestibularThresholds
 
 Thresholds = VestibularThresholds
@@ -65,7 +65,7 @@ def vestibular(plan: Plan, thresholds: Thresholds | None = None) -> Vestibular:
     """The vestibular load of a plan, from its joint columns."""
     th = thresholds or Thresholds()
     rate, acc = math.radians(th.rate_deg_per_s), math.radians(th.acceleration_deg_per_s2)
-    motion = cabin_motion(plan.joints)
+    motion = plan.motion
     out = []
     for key, unit, limit in (("omega", "rad/s", rate), ("alpha", "rad/s²", acc), ("coupled", "rad/s²", acc)):
         parts = [motion[f"{key}_{a}"] for a in "xyz"]

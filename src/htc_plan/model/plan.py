@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +64,15 @@ class Plan:
 
     def column(self, name: str) -> np.ndarray:
         return self.joints[:, JOINT_COLUMNS.index(name)]
+
+    @cached_property
+    def motion(self) -> dict[str, np.ndarray]:
+        """cabin_motion(joints), computed once for this plan and shared by its readers (the
+        checks, the vestibular reading, plan.csv's columns, the figures): read-only arrays."""
+        motion = cabin_motion(self.joints)
+        for values in motion.values():
+            values.flags.writeable = False
+        return motion
 
     def table(self, *extra: np.ndarray) -> np.ndarray:
         """t, the joints, G and G_ref as columns, then any extra columns (one copy)."""
@@ -169,7 +179,7 @@ def extra_columns(plan: Plan, machine: Machine) -> dict[str, np.ndarray]:
     (gx_head, gy_head, gz_head, gx_heart, ...), then the cabin's ω and α (omega_x, ..., alpha_z)."""
     c = _columns(plan.joints)
     d, g = machine.arm_length_m, machine.gravity_m_per_s2
-    motion = cabin_motion(plan.joints)
+    motion = plan.motion
     centre = cabin_g(c["psi_d"], c["psi_dd"], c["phi"], c["theta"], d, g)
     omega, alpha = ([motion[f"{key}_{a}"] for a in "xyz"] for key in ("omega", "alpha"))
     out: dict[str, np.ndarray] = {}

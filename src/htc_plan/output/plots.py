@@ -14,7 +14,7 @@ from matplotlib.patches import Patch
 
 from ..checks.verify import Verification
 from ..model.machine import AXES, Machine
-from ..model.plan import Plan, achieved_g, cabin_motion
+from ..model.plan import Plan, achieved_g
 from .plotstyle import (
     ACHIEVED,
     CLIP,
@@ -243,7 +243,7 @@ def _around(every: np.ndarray) -> View:
 def body_figure(plan: Plan, machine: Machine) -> Figure:
     """What the trainee feels: G along the body (Gz) at each named cabin point, and the cabin's
     angular rate, angular acceleration and its cross-coupled part, in head axes."""
-    motion = cabin_motion(plan.joints)
+    motion = plan.motion
     fig = Figure(figsize=(11, 8.5), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
     gz = {name: achieved_g(plan.joints, machine, r)[:, 2] for name, r in machine.points}
