@@ -195,8 +195,8 @@ TRACK_SHARE = 0.95  # share of each joint limit the tracking may use
 
 def _clipped(j: float, a: float, h: float, amax: float, jmax: float) -> float:
     """j held to ±jmax and to the jerk that takes a to ±amax in one step h: min(jmax, (amax − a)/h,
-    max(−jmax, (−amax − a)/h, j)), written out (builtin min and max, as fast, take their first of
-    equal values: so does this, down to the sign of a zero)."""
+    max(−jmax, (−amax − a)/h, j)) written out: faster than the builtins, and like them taking the
+    first of equal values, down to the sign of a zero."""
     low = -jmax
     t = (-amax - a) / h
     if t > low:
@@ -232,7 +232,7 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     col = [v - a * h / 2, v + a * h / 2]
     kp, kd = 1.0 / tc**2, 2.0 / tc
     hh, c0, c1 = h * h, col[0], col[1]
-    for k in range(n):  # the loop of a sequential clipped tracker, its locals unrolled (bitwise the same)
+    for k in range(n):  # the last two coefficients kept in locals, not indexed (bitwise the same)
         j = _clipped((ref_a[k + 1] - ref_a[k]) / h + kp * (ref_v[k] - v) + kd * (ref_a[k] - a), a, h, amax, jmax)
         c0, c1 = c1, 2 * c1 - c0 + hh * j
         col.append(c1)
