@@ -72,7 +72,7 @@ def printed_branch_start(problem: Problem) -> Plan:
     theta = np.arctan((gy0 * d + gx * np.sqrt(np.maximum(d**2 + gy0**2 - gx**2, 0.0))) / (d**2 - gx**2))
     joints = an.joints.copy()
     joints[:, JOINT_COLUMNS.index("theta")] = theta
-    return make_plan(an.t, joints, an.g_ref, problem.machine, "printed-6.25")
+    return make_plan(an.t, joints, an.g_ref, problem.machine, "file")  # the paper's printed series
 
 
 def quasi_static_start(problem: Problem) -> Plan:
@@ -81,7 +81,7 @@ def quasi_static_start(problem: Problem) -> Plan:
     x = quasi_static(problem.machine, g_ref)
     joints = np.column_stack([np.zeros_like(t), x[:, 0], x[:, 1], x[:, 2], x[:, 3], np.zeros_like(t),
                               x[:, 4], x[:, 5], np.zeros_like(t)])
-    return make_plan(t, joints, g_ref, problem.machine, "quasi-static")
+    return make_plan(t, joints, g_ref, problem.machine, "file")  # a quasi-static guess
 
 
 def stretched(problem: Problem, factor: float) -> Problem:

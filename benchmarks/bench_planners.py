@@ -17,7 +17,7 @@ from pathlib import Path
 
 from htc_plan.checks.verify import verify
 from htc_plan.model.problem import Method, load_problem
-from htc_plan.planners.base import planner
+from htc_plan.planning import planner
 
 HERE = Path(__file__).resolve().parent
 PROFILES = [
@@ -43,7 +43,7 @@ def main() -> None:
             times, plan = [], None
             for _ in range(args.repeats):
                 start = time.perf_counter()
-                plan = planner(method)(problem.with_settings(method=method))
+                plan = planner(method)(problem.with_settings(method=method)).plan
                 times.append(time.perf_counter() - start)
             v = verify(plan, problem.machine)
             bad = ", ".join(c.name for c in v.violated) or "none"

@@ -20,9 +20,8 @@ from datetime import date
 from pathlib import Path
 
 from htc_plan.model.problem import load_problem
-from htc_plan.optimal.planner import Solved, plan_optimal
+from htc_plan.optimal.planner import Solved, solve_optimal
 from htc_plan.optimal.sensitivity import sensitivities
-from htc_plan.planners.base import Hooks
 
 HERE = Path(__file__).resolve().parent
 PROBLEMS = [HERE.parent / "problems" / f"{n}.toml"
@@ -47,9 +46,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for path in args.problems:
         problem = load_problem(path).with_settings(solver=args.solver)
-        got: list[Solved] = []
         start = time.perf_counter()
-        plan_optimal(problem, Hooks(on_result=got.append))
+        got: list[Solved] = [solve_optimal(problem)]
         plan_s = time.perf_counter() - start
         keys = None if sensitivities(got[-1], share=args.share) else NOT_BINDING
         start = time.perf_counter()

@@ -37,10 +37,10 @@ from htc_plan.study.engine import run_tasks  # noqa: E402
 from htc_plan.study.envelope import EnvelopeSpec, envelope_tasks  # noqa: E402
 from htc_plan.study.inputs import expand, load_all, tasks_for  # noqa: E402
 from htc_plan.study.run import with_time_limit  # noqa: E402
-from htc_plan.study.tasks import Task  # noqa: E402
+from htc_plan.study.tasks import Job  # noqa: E402
 
 
-def timed(tasks: list[Task], workers: int) -> tuple[float, list[dict]]:
+def timed(tasks: list[Job], workers: int) -> tuple[float, list[dict]]:
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         rows = run_tasks(tasks, Path(out), workers)
@@ -57,7 +57,7 @@ def cluster_start(workers: int) -> float:
     return time.perf_counter() - start
 
 
-def engines(label: str, tasks: list[Task]) -> None:
+def engines(label: str, tasks: list[Job]) -> None:
     """Serial, 1 and 2 workers on the same tasks."""
     starts = {w: cluster_start(w) for w in (1, 2)}
     print(f"\n{label}: {len(tasks)} plans; starting and closing an empty local cluster takes "
@@ -74,7 +74,7 @@ def engines(label: str, tasks: list[Task]) -> None:
           f"speed-up of 2 workers over 1: {walls[1] / walls[2]:.2f}, over serial: {walls[0] / walls[2]:.2f}")
 
 
-def shipped() -> list[Task]:
+def shipped() -> list[Job]:
     files, _ = expand([str(ROOT / "problems")])
     named, bad = load_all(files)
     assert not bad, bad
@@ -86,7 +86,7 @@ def envelope_part(figdir: Path | None) -> None:
     onsets = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0, 14.0, 15.0)
     for axis, levels in (("gz", tuple(float(v) for v in range(2, 17))), ("gx", tuple(float(v) for v in range(1, 13)))):
         spec = EnvelopeSpec(axes=(axis,), levels_g=levels, onsets_g_per_s=onsets)
-        tasks = [Task(t.name, with_time_limit(t.problem, 300.0), t.method, t.labels)
+        tasks = [Job(t.name, with_time_limit(t.problem, 300.0), t.method, t.labels)
                  for t in envelope_tasks(spec, machine)]
         wall, rows = timed(tasks, 2)
         stops = collections.Counter("flies" if r["verdict"] == "ok" else str(r["stopped_by"]) for r in rows)
@@ -138,7 +138,7 @@ def main() -> None:
     if "random" in parts:
         rng = np.random.default_rng(2026)
         problems = [with_time_limit(ramps_problem(rng, i), 300.0) for i in range(args.random)]
-        engines("random demands (ramps generator, seed 2026)", [Task(p.name, p) for p in problems])
+        engines("random demands (ramps generator, seed 2026)", [Job(p.name, p) for p in problems])
     if "envelope" in parts:
         envelope_part(args.figures)
     if "whatif" in parts:

@@ -33,7 +33,7 @@ from htc_plan.checks.verify import verify
 from htc_plan.model.demand import Segment, demand_from_segments
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Method, Problem
-from htc_plan.planners.base import planner
+from htc_plan.planning import planner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from oracle import judge_plan, read_limits  # noqa: E402  (the tests' independent checker)
@@ -100,7 +100,7 @@ def run_one(method: str, p: Problem, limits: object) -> dict[str, object]:
     """One demand planned by one method, judged by verify and by the oracle; never raises."""
     start, cpu = time.perf_counter(), time.process_time()
     try:
-        plan = planner(method)(p.with_settings(method=method))
+        plan = planner(method)(p.with_settings(method=method)).plan
     except Exception as exc:  # noqa: BLE001 - a crash is what the stress run counts
         return {"name": p.name, "time": time.perf_counter() - start, "cpu": time.process_time() - cpu,
                 "crash": f"{type(exc).__name__}: {exc}"}
@@ -219,7 +219,7 @@ def compare(problems: list[Problem], banded: dict[str, float]) -> None:
     plan_with = planner(Method.OPTIMAL)
     worse = []
     for p in problems:
-        ipopt = plan_with(p.with_settings(method="optimal", solver="ipopt")).solver.objective
+        ipopt = plan_with(p.with_settings(method="optimal", solver="ipopt")).plan.solver.objective
         excess = (banded[p.name] - ipopt) / max(abs(ipopt), 1e-12)
         if excess > 1e-4:
             worse.append((p.name, banded[p.name], ipopt))

@@ -9,10 +9,11 @@ from hypothesis import strategies as st
 from htc_plan.checks.diagnose import diagnose
 from htc_plan.checks.verify import verify
 from htc_plan.model.demand import Segment, demand_from_segments
+from htc_plan.model.inverse import onset_step, roll_angle
 from htc_plan.model.kinematics import cabin_g
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
-from htc_plan.planners.analytic import onset_step, plan_analytic, roll_angle
+from htc_plan.planners.analytic import analytic_motion, plan_analytic
 
 
 @pytest.fixture(scope="module")
@@ -162,9 +163,9 @@ def test_a_dip_in_g_faster_than_the_arm_stays_one_motion():
 
 
 def test_the_plan_the_other_planners_start_from_is_the_same_motion(verification_problem):
-    """judged=False (the optimal planner's warm start, the limited planner's targets) leaves out
+    """analytic_motion (the optimal planner's warm start, the limited planner's targets) leaves out
     only the report that verifies the plan."""
-    judged, bare = plan_analytic(verification_problem), plan_analytic(verification_problem, judged=False)
+    judged, bare = plan_analytic(verification_problem), analytic_motion(verification_problem)
     assert bare.solver is None and judged.solver is not None and not judged.solver.success
     assert np.array_equal(bare.joints, judged.joints) and np.array_equal(bare.g, judged.g)
 
@@ -187,8 +188,8 @@ def test_repeated_steps_are_copied_as_marched(monkeypatch):
     and most of the shipped problems' steps are copied, not marched (their plateaus)."""
     from conftest import PROBLEMS
 
+    from htc_plan.model import inverse
     from htc_plan.model.problem import load_problem
-    from htc_plan.planners import analytic
 
     marched_steps = {False: 0, True: 0}
     skipping = [False]
@@ -197,16 +198,16 @@ def test_repeated_steps_are_copied_as_marched(monkeypatch):
         marched_steps[skipping[0]] += 1
         return onset_step(w, k, dt)
 
-    monkeypatch.setattr(analytic, "onset_step", counted)
+    monkeypatch.setattr(inverse, "onset_step", counted)
     rng = np.random.default_rng(15)
     shipped = [load_problem(f) for f in sorted(PROBLEMS.glob("*.toml"))]
     for p in shipped + [_wide_demand(rng, i) for i in range(60)]:
         g = p.demand.sample(p.demand.grid(p.rate_hz))
-        k = analytic.arm_k(g, p.machine.arm_length_m, p.machine.gravity_m_per_s2)
+        k = inverse.arm_k(g, p.machine.arm_length_m, p.machine.gravity_m_per_s2)
         skipping[0] = False
-        marched = analytic._reversal(k, p.dt, skip_repeats=False)
+        marched = inverse._reversal(k, p.dt, skip_repeats=False)
         skipping[0] = True
-        skipped = analytic._reversal(k, p.dt)
+        skipped = inverse._reversal(k, p.dt)
         assert np.array_equal(marched[0], skipped[0]) and np.array_equal(marched[1], skipped[1]), p.name
         if p is shipped[-1]:
             assert marched_steps[True] < 0.4 * marched_steps[False]  # the copies were taken

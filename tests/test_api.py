@@ -6,9 +6,11 @@ from pathlib import Path
 import pytest
 
 import htc_plan
+from htc_plan.checks.verify import verify
 from htc_plan.model.plan import Plan
-from htc_plan.model.problem import Method, Solver, WarmStart
-from htc_plan.planners.base import Hooks, planner
+from htc_plan.model.problem import PLANNERS, Method, Solver, WarmStart
+from htc_plan.planners.base import Hooks, Planned
+from htc_plan.planning import planner
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,11 +26,14 @@ def test_the_readme_example(tmp_path):
     assert (tmp_path / "plan.csv").read_text().startswith("t,psi,psi_d,psi_dd")
 
 
-@pytest.mark.parametrize("method", list(Method))
+@pytest.mark.parametrize("method", PLANNERS)
 def test_every_planner_takes_the_same_call(method, short_problem):
     seen = []
-    plan = planner(method)(short_problem.with_settings(method=method), Hooks(on_iteration=lambda k, f: seen.append(k)))
-    assert isinstance(plan, Plan) and plan.method == str(method)
+    hooks = Hooks(on_iteration=lambda k, f: seen.append(k))
+    planned = planner(method)(short_problem.with_settings(method=method), hooks)
+    plan = planned.plan
+    assert isinstance(planned, Planned) and isinstance(plan, Plan) and plan.method is method
+    assert repr(planned.verification) == repr(verify(plan, short_problem.machine))  # verified once, by the planner
     assert len(plan.t) == len(short_problem.demand.grid(short_problem.rate_hz))
     assert (method is Method.OPTIMAL) == bool(seen)  # only the optimal planner iterates
 

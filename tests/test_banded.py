@@ -10,10 +10,10 @@ from htc_plan.checks.verify import verify
 from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
+from htc_plan.model.status import SolverStatus
 from htc_plan.optimal import declaration, ipm, shooting, spline, windows
 from htc_plan.optimal.grid import control_grid, rollout, stage_parameters
 from htc_plan.optimal.planner import objective, plan_optimal, terms_of
-from htc_plan.optimal.status import SolverStatus
 from htc_plan.optimal.warmstart import initial_state
 
 M = default_machine()
@@ -70,7 +70,7 @@ def test_every_row_is_a_named_limit_of_verify():
     x, u = random_trajectory(10)
     grid = control_grid(Problem("t", M, Demand(np.array([0.0, 0.5]), np.tile([0.0, 0.0, 1.5], (2, 1)))))
     t = np.linspace(0, 0.5, 101)
-    names = {c.name for c in verify(make_plan(t, dense(grid, x, u, t), np.zeros((101, 3)), M, "t"), M).checks}
+    names = {c.name for c in verify(make_plan(t, dense(grid, x, u, t), np.zeros((101, 3)), M, "file"), M).checks}
     assert set(declaration.ROW_NAMES) <= names
     lim = declaration.limits(M)
     assert lim["pitch.acceleration"] == (-8.0, 8.0) and lim["gz.range"] == (-3.0, 16.0)  # Table 1, model.md
@@ -143,7 +143,7 @@ def test_banded_and_ipopt_reach_the_same_optimum():
     banded = plan_optimal(multi_axis_problem(solver="banded"))
     ipopt = plan_optimal(multi_axis_problem(solver="ipopt"))
     assert banded.solver.success and ipopt.solver.success
-    assert banded.solver.extra["fallbacks_to_ipopt"] == []
+    assert banded.solver.handovers == ()
     assert verify(banded, M).ok and verify(ipopt, M).ok
     assert banded.solver.objective == pytest.approx(ipopt.solver.objective, rel=1e-6)
     assert np.abs(banded.g - ipopt.g).max() < 1e-3
@@ -171,7 +171,7 @@ def test_solver_result_fields():
 def test_a_banded_failure_goes_to_ipopt_and_is_recorded():
     plan = plan_optimal(multi_axis_problem(max_iter=1))
     assert not plan.solver.success and "did not converge" in plan.solver.message
-    fallbacks = plan.solver.extra["fallbacks_to_ipopt"]  # one for each guess tried
+    fallbacks = [str(h.reason) for h in plan.solver.handovers]  # one for each guess tried
     assert len(fallbacks) == len(plan.solver.extra["guesses_tried"]) and set(fallbacks) == {
         "Maximum_Iterations_Exceeded"}
 
@@ -198,7 +198,7 @@ def test_ipopt_continues_on_the_spline_nlp_and_the_handover_is_shown(monkeypatch
     monkeypatch.setattr(ipm, "solve", short_solve)
     monkeypatch.setattr(backends.Banded, "continue_with_ipopt", spy)
     plan = plan_optimal(multi_axis_problem())
-    handovers = plan.solver.extra["handovers"]
+    handovers = plan.solver.as_dict()["extra"]["handovers"]  # summary.json's spellings
     assert plan.solver.success and handovers and handovers[0]["reason"] == "Maximum_Iterations_Exceeded"
     assert handovers[0]["ipopt_status"] == "Solve_Succeeded"
     start, stopped = stops[0]
@@ -261,7 +261,7 @@ def test_a_locked_joint_is_planned(tmp_path):
     p = load_problem(tmp_path / "p.toml")
     assert p.machine.pitch.max_acceleration == 0.0
     plan = plan_optimal(p)
-    assert plan.solver.success and plan.solver.extra["fallbacks_to_ipopt"] == []
+    assert plan.solver.success and plan.solver.handovers == ()
     assert verify(plan, p.machine).ok
     assert np.ptp(plan.column("theta")) < 1e-9
 

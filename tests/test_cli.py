@@ -121,7 +121,7 @@ def test_a_planner_that_raises_is_a_result_with_its_reason(tmp_path, monkeypatch
     def overflow(*args, **kwargs):
         raise FloatingPointError("overflow in a ruckig step")
 
-    monkeypatch.setattr(limited, "plan_limited", overflow)
+    monkeypatch.setattr(limited, "solve_limited", overflow)
     demand = tmp_path / "short.csv"
     demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n2,0,0,1.4\n2.5,0,0,4\n6,0,0,4\n")
     out = tmp_path / "out"

@@ -10,9 +10,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from htc_plan.model.status import SolverStatus
 from htc_plan.optimal import ipm
 from htc_plan.optimal.spline import Buffered, StageFunctions
-from htc_plan.optimal.status import SolverStatus
 
 ST = ipm.Structure(block=1, window=3, fixed=2)
 
@@ -193,7 +193,7 @@ def test_the_step_to_the_boundary_ignores_sides_without_a_bound():
 
     pt, has = _point([1.0, 0.5, 1.0], [2.0, 1.0, 0.0], [1, 1, 0])
     lay = Layout.of(1, np.where(has, 0.0, -np.inf), np.full((1, 3), np.inf), ipm.Structure(1, 3, 0))
-    newton = ipm._Newton(lay, None, pt, None, (None, None, None))
+    newton = ipm.NewtonSystem(lay, None, pt, None, (None, None, None))
     zero = np.zeros((1, 3))
     st = Point(np.zeros(3), np.array([[-2.0, 0.0, 0.0]]), zero, np.array([[0.0, -4.0, 0.0]]), zero)
     assert newton.max_steps(st, 0.99) == (pytest.approx(0.99 * 0.5), pytest.approx(0.99 * 0.25))

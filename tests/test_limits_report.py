@@ -31,7 +31,7 @@ def arm_plan(psi_d: np.ndarray, psi_dd: np.ndarray, dt: float = 0.005):
     cols["psi_d"], cols["psi_dd"] = psi_d, psi_dd
     cols["psi"] = np.concatenate([[0.0], np.cumsum(psi_d[:-1] * dt)])
     joints = np.column_stack([cols[c] for c in JOINT_COLUMNS])
-    return make_plan(t, joints, np.tile([0.0, 0.0, 1.0], (n, 1)), M, "test")
+    return make_plan(t, joints, np.tile([0.0, 0.0, 1.0], (n, 1)), M, "file")
 
 
 def test_every_limit_binds_by_one_rule():

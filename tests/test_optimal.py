@@ -101,17 +101,19 @@ def test_the_command_judges_the_optimal_plan_by_the_verification_that_chose_it(m
     with tightened limits: its Gx range broken between the solver's nodes)."""
     from conftest import PROBLEMS
 
-    from htc_plan.cli import run_planner
     from htc_plan.model.problem import load_problem
     from htc_plan.optimal import planner
+    from htc_plan.planning import solve
 
+    solve_optimal = planner.solve_optimal
     for name, rounds, ok in (("paper-verification", planner.TIGHTEN_ROUNDS, True), ("exceeds-12gx", 0, False)):
         monkeypatch.setattr(planner, "TIGHTEN_ROUNDS", rounds)
         problem = load_problem(PROBLEMS / f"{name}.toml")
-        handed = []
-        run = run_planner(problem, "optimal", (), False, None, handed.append)
-        assert len(handed) == 1 and handed[0].plan is run.plan
-        assert run.verification is handed[0].verification and run.verification.ok is ok, name
+        solved = solve_optimal(problem)
+        monkeypatch.setattr(planner, "solve_optimal", lambda *a, answer=solved: answer)  # the same answer, to compare
+        run = solve(problem, "optimal", findings=())
+        assert run.plan is solved.plan and run.solved is solved
+        assert run.verification is solved.verification and run.verification.ok is ok, name
         assert repr(run.verification) == repr(verify(run.plan, problem.machine)), name  # NaN tolerances too
 
 

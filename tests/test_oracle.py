@@ -123,5 +123,5 @@ def test_reads_a_plan_file(good_plan, tmp_path):
     theta[300] += 1e-3  # one sample off by 1 mrad: ±40 rad/s² in its second differences
     joints = good_plan.joints.copy()
     joints[:, 6] = theta
-    path.write_text(good_plan.__class__(good_plan.t, joints, good_plan.g, good_plan.g_ref, "x").to_csv_text())
+    path.write_text(good_plan.__class__(good_plan.t, joints, good_plan.g, good_plan.g_ref, "file").to_csv_text())
     assert "pitch.acceleration" in {f.name for f in judge_csv(path)}

@@ -12,15 +12,13 @@ from htc_plan.model.variants import with_value
 from htc_plan.optimal.sensitivity import Predictor, changed, sensitivities
 from htc_plan.output.costs import sensitivity_text
 from htc_plan.output.htmlpage import sensitivity_section
-from htc_plan.planners.base import Hooks
+from htc_plan.planning import solve
 
 SHORT_CSV = "t,gx,gy,gz\n0,0,0,1.4\n1,0,0,1.4\n2,0.5,0.2,2.5\n4,0.5,0.2,2.5\n6,0,0,1.6\n"  # = short_problem
 
 
 def solved_of(problem, **settings):
-    got = []
-    htc_plan.plan(problem.with_settings(**settings) if settings else problem, hooks=Hooks(on_result=got.append))
-    return got[-1]
+    return solve(problem.with_settings(**settings) if settings else problem).solved
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,8 @@ from htc_plan.checks.outcome import outcome
 from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine
 from htc_plan.model.problem import Problem
+from htc_plan.model.status import SolverStatus
 from htc_plan.optimal.planner import plan_optimal
-from htc_plan.optimal.status import SolverStatus
 from htc_plan.output.files import jsonable
 from htc_plan.output.htmlpage import page
 from htc_plan.output.report import WIDTH, compare_table, solver_text, summary
@@ -41,13 +41,16 @@ def test_iterations_add_up_over_guesses_and_handovers():
     the sum of the parts, each named in the text."""
     plan = plan_optimal(Problem("step", M, STEP).with_settings(max_iter=3))
     s = plan.solver
-    attempts = s.extra["attempts"]
-    assert len(attempts) >= 2 and attempts[0]["attempt"] == "analytic guess"
-    assert s.iterations == sum(a["iterations"] + a.get("ipopt_iterations", 0) for a in attempts)
+    attempts = s.attempts
+    assert len(attempts) >= 2 and attempts[0].label == "analytic guess"
+    assert s.iterations == sum(a.iterations + (a.handover.ipopt_iterations if a.handover else 0) for a in attempts)
     text = solver_text(plan)
     assert f"{s.iterations} iterations (" in text and "quasi-static guess" in text
-    if any("ipopt_iterations" in a for a in attempts):
+    if s.handovers:
         assert "IPOPT went on" in text
+    extra = s.as_dict()["extra"]  # summary.json's spellings, as before the report was typed
+    assert [a["attempt"] for a in extra["attempts"]] == [a.label for a in attempts]
+    assert extra["fallbacks_to_ipopt"] == [str(h.reason) for h in s.handovers]
 
 
 def test_a_marching_planner_reports_no_iterations():

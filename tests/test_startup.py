@@ -111,21 +111,6 @@ def test_csv_rows_with_a_nan_falls_back_to_savetxt():
     assert csv_rows(table).decode() == buf.getvalue()
 
 
-def test_arm_reversal_kept_result_is_the_same_and_not_shared():
-    """diagnose and the analytic warm start march the same k: the second call is the kept result,
-    equal to a fresh march, and a caller changing its arrays changes nothing kept."""
-    from htc_plan.planners.analytic import _reversal, arm_reversal
-
-    k = np.linspace(0.0, 4.0, 300) ** 2
-    w1, a1 = arm_reversal(k, 0.005)
-    w1[:] = -1.0
-    w2, a2 = arm_reversal(k, 0.005)
-    fresh = _reversal(k, 0.005)
-    assert np.array_equal(w2, fresh[0]) and np.array_equal(a2, fresh[1]) and np.array_equal(a1, a2)
-    w3, _ = arm_reversal(k, 0.01)  # another step: marched anew
-    assert not np.array_equal(w3, w2)
-
-
 def test_the_version_is_the_installed_packages():
     """htc_plan.__version__ is a constant (no metadata lookup at run time); pyproject.toml reads it."""
     from importlib.metadata import version

@@ -90,15 +90,15 @@ def test_batch_plans_every_good_file_names_every_bad_one_and_resumes(tmp_path):
 
 
 def test_a_failing_task_is_a_row_not_the_end_of_the_study(tmp_path, monkeypatch):
-    import htc_plan
+    from htc_plan import planning
 
     def broken(problem, method=None, hooks=None):  # noqa: ANN001, ANN202
         if problem.name == "bad":
             raise FloatingPointError("overflow in the stage functions")
         return real(problem, method, hooks)
 
-    real = htc_plan.plan
-    monkeypatch.setattr(htc_plan, "plan", broken)
+    real = planning.solve
+    monkeypatch.setattr(planning, "solve", broken)
     folder = _files(tmp_path / "in", {"bad": 2.0, "good": 3.0})
     rows, bad = batch([folder], tmp_path / "out", "optimal", workers=0)
     by = {r["name"]: r for r in rows}

@@ -34,7 +34,7 @@ def steady_plan(machine, psi_d=2.0, n=201, dt=0.005):
     cols["psi"], cols["psi_d"], cols["phi"] = psi_d * t, np.full(n, psi_d), np.full(n, phi)
     joints = np.column_stack([cols[c] for c in JOINT_COLUMNS])
     g0 = np.hypot(machine.arm_length_m * psi_d**2 / machine.gravity_m_per_s2, 1.0)
-    return make_plan(t, joints, np.tile([0.0, 0.0, g0], (n, 1)), machine, "test")
+    return make_plan(t, joints, np.tile([0.0, 0.0, g0], (n, 1)), machine, "file")
 
 
 def test_steady_plan_keeps_every_limit(htc07):
@@ -54,7 +54,7 @@ def test_a_pitch_jump_breaks_onset_and_acceleration(htc07):
     joints[100:, i] = 0.3  # a pitch step of 0.3 rad between two samples
     joints[:, i + 1] = np.gradient(joints[:, i], p.t)
     joints[:, i + 2] = np.gradient(joints[:, i + 1], p.t)
-    v = verify(make_plan(p.t, joints, p.g_ref, htc07, "test"), htc07)
+    v = verify(make_plan(p.t, joints, p.g_ref, htc07, "file"), htc07)
     assert v.check("pitch.acceleration").violated and v.check("gx.onset").violated
     assert v.check("gx.onset").windows[0][0] == pytest.approx(p.t[100])
     assert v.error("gx").max > 0.5
@@ -85,7 +85,7 @@ def _smooth_plan(rate_hz=200.0, duration=4.0, backward=False):
     joints[:, JOINT_COLUMNS.index("theta_dd")] = acc
     joints[:, JOINT_COLUMNS.index("psi_d")] = 1.0  # the arm turning steadily
     joints[:, JOINT_COLUMNS.index("psi")] = t
-    return make_plan(t, joints, np.tile([0.0, 0.0, 1.2], (len(t), 1)), default_machine(), "test")
+    return make_plan(t, joints, np.tile([0.0, 0.0, 1.2], (len(t), 1)), default_machine(), "file")
 
 
 @pytest.mark.parametrize("backward", [False, True])
@@ -101,7 +101,7 @@ def test_a_state_jump_its_derivative_does_not_explain_is_named():
     joints = plan.joints.copy()
     i = 400
     joints[i:, JOINT_COLUMNS.index("theta_d")] += 0.04
-    bad = make_plan(plan.t, joints, plan.g_ref, default_machine(), "test")
+    bad = make_plan(plan.t, joints, plan.g_ref, default_machine(), "file")
     c = verify(bad, default_machine()).check("pitch.consistency")
     assert c.violated and abs(c.windows[0][0] - plan.t[i]) < 0.011
 
@@ -112,7 +112,7 @@ def test_accelerations_are_judged_from_the_angles_too():
     plan = _smooth_plan()
     joints = plan.joints.copy()
     joints[:, JOINT_COLUMNS.index("theta")] += 1e-3 * (-1.0) ** np.arange(len(plan.t))
-    v = verify(make_plan(plan.t, joints, plan.g_ref, default_machine(), "test"), default_machine())
+    v = verify(make_plan(plan.t, joints, plan.g_ref, default_machine(), "file"), default_machine())
     assert v.check("pitch.acceleration").violated and abs(v.check("pitch.acceleration").peak) > 100
 
 
@@ -148,7 +148,7 @@ def test_an_onset_that_only_the_speed_column_shows_is_caught():
     psi = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt)])
     joints = np.zeros((n, 9))
     joints[:, 0], joints[:, 1], joints[:, 2] = psi, speed, acc
-    v = verify(make_plan(t, joints, achieved_g(joints, machine), machine, "test"), machine)
+    v = verify(make_plan(t, joints, achieved_g(joints, machine), machine, "file"), machine)
     assert not v.check("arm.consistency").violated and not v.check("arm.acceleration").violated
     onset = v.check("gx.onset")
     assert onset.violated and abs(onset.peak) > 12.0 and abs(onset.peak_time_s - t[k]) < 3 * dt

@@ -4,9 +4,13 @@ The Python API, the one the `htc-plan` command uses::
 
     import htc_plan
     problem = htc_plan.load_problem("problems/paper-verification.toml")
-    plan = htc_plan.plan(problem)                    # the problem's method, default optimal
-    result = htc_plan.judge(plan, problem)           # verification, success, exit code
+    result = htc_plan.solve(problem)                 # one call: plan, verification, findings, verdict
+    result.plan, result.verification, result.code    # (a frozen htc_plan.Result)
     htc_plan.write_outputs("out", problem, result)   # plan.csv and summary.json
+
+    problem = htc_plan.configured(problem, {"cone_deg": 10})   # settings checked as a file's are
+    plan = htc_plan.plan(problem, "limited")         # the plan alone
+    outcome = htc_plan.judge(plan, problem)          # verification, success, exit code
 
 Many plans at once, on dask (a list of row dicts, or a pandas DataFrame with as_frame=True)::
 
@@ -21,7 +25,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-__version__ = "0.1.0"  # the one place it is written: pyproject.toml reads it (tool.setuptools.dynamic)
+from .version import __version__  # noqa: F401 - the package's version (written in version.py)
 
 if TYPE_CHECKING:
     from .checks.outcome import Outcome
@@ -30,14 +34,20 @@ if TYPE_CHECKING:
     from .model.plan import Plan
     from .model.problem import Problem
     from .planners.base import Hooks
+    from .planning import Result
 
 
 def __getattr__(name: str) -> object:
-    """htc_plan.EnvelopeSpec (the studies' envelope grid), imported on first use."""
+    """htc_plan.EnvelopeSpec (the studies' envelope grid) and htc_plan.Result (what solve
+    returns), imported on first use."""
     if name == "EnvelopeSpec":
         from .study.envelope import EnvelopeSpec
 
         return EnvelopeSpec
+    if name == "Result":
+        from .planning import Result
+
+        return Result
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -48,12 +58,26 @@ def load_problem(path: str | Path) -> Problem:
     return load(path)
 
 
-def plan(problem: Problem, method: str | None = None, hooks: Hooks | None = None) -> Plan:
-    """Plan with a method ("analytic", "limited", "optimal"; default: the problem's own)."""
-    from .planners.base import planner
+def solve(problem: Problem, method: str | None = None, hooks: Hooks | None = None) -> Result:
+    """Plan with a method ("analytic", "limited", "optimal"; default: the problem's own) and judge
+    the plan once: a frozen Result with the plan, its verification, the demand's findings, the
+    solver's report, the outcome (success, exit code, verdict) and summary()."""
+    from .planning import solve as run
 
-    chosen = method or problem.settings.method
-    return planner(chosen)(problem.with_settings(method=chosen), hooks)
+    return run(problem, method, hooks)
+
+
+def configured(problem: Problem, changes: dict[str, object]) -> Problem:
+    """The problem with planner settings changed ({"cone_deg": 10}), each checked by the settings
+    table as a problem file's are; ProblemError names the key, the value and the rule."""
+    from .model.settings import configured as check
+
+    return check(problem, changes)
+
+
+def plan(problem: Problem, method: str | None = None, hooks: Hooks | None = None) -> Plan:
+    """The plan alone (solve's): a planner's fault is a plan at rest whose report says why."""
+    return solve(problem, method, hooks).plan
 
 
 def verify(plan: Plan, machine: Machine) -> Verification:
@@ -65,24 +89,27 @@ def verify(plan: Plan, machine: Machine) -> Verification:
 
 def judge(plan: Plan, problem: Problem) -> Outcome:
     """The plan's verification, success and exit code (0: every limit kept and the demand feasible)."""
-    from .checks.diagnose import diagnose
-    from .checks.outcome import outcome
+    from .planning import judged
 
-    return outcome(plan, problem.machine, diagnose(problem))
+    return judged(problem, plan).outcome
 
 
-def write_outputs(folder: str | Path, problem: Problem, result: Outcome, run_time_s: float = 0.0,
+def write_outputs(folder: str | Path, problem: Problem, result: Outcome | Result, run_time_s: float | None = None,
                   replace_good: bool = True) -> str:
     """plan.csv and summary.json in folder, written atomically; with replace_good False a failed
-    plan does not replace an earlier successful one (it goes to plan.failed.csv). Returns the
-    suffix used ("" or ".failed")."""
+    plan does not replace an earlier successful one (it goes to plan.failed.csv). result: solve's
+    Result (its own run time) or judge's Outcome (run_time_s, default 0). Returns the suffix used
+    ("" or ".failed")."""
     from .output.files import write_outputs as write
     from .output.report import summary
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    return write(out, result.plan, summary(problem, result, run_time_s), replace_good or result.success,
-                 problem.machine)
+    if hasattr(result, "summary"):
+        info = result.summary() if run_time_s is None else {**result.summary(), "run_time_s": run_time_s}
+    else:
+        info = summary(problem, result, run_time_s or 0.0)
+    return write(out, result.plan, info, replace_good or result.success, problem.machine)
 
 
 def batch(items: list[str | Path], out: str | Path, method: str | None = None,

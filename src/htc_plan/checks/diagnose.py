@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.inverse import arm_k, arm_reversal
 from ..model.kinematics import steady_arm_speed
 from ..model.machine import Machine
 from ..model.problem import Problem
-from ..planners.analytic import arm_k, arm_reversal
 from .verify import onset_rates, windows
 
 

@@ -10,6 +10,7 @@ from importlib import resources
 from pathlib import Path
 
 from .errors import ProblemError
+from .kinematics import g_magnitude_squared
 from .tomlread import Table, read_toml
 
 JOINTS = ("arm", "roll", "pitch")
@@ -80,9 +81,9 @@ class Machine:
 
     @property
     def max_g_magnitude(self) -> float:
-        """|G| at the arm's top speed in steady state (g)."""
-        gx0 = self.arm_length_m * (self.arm.max_speed or 0.0) ** 2 / self.gravity_m_per_s2
-        return (gx0**2 + 1.0) ** 0.5
+        """|G| at the arm's top speed in steady state (g): the |G|² identity at ψ̈ = 0."""
+        return float(g_magnitude_squared(self.arm.max_speed or 0.0, 0.0, self.arm_length_m,
+                                         self.gravity_m_per_s2)) ** 0.5
 
 
 def default_machine() -> Machine:

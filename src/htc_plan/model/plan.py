@@ -13,6 +13,8 @@ import numpy as np
 from .errors import ProblemError
 from .kinematics import body_g, cabin_angular_acceleration, cabin_g, cabin_rate, cross_coupled, point_g
 from .machine import Machine
+from .settings import Method
+from .status import SolverStatus
 
 JOINT_COLUMNS = ("psi", "psi_d", "psi_dd", "phi", "phi_d", "phi_dd", "theta", "theta_d", "theta_dd")
 STATE_COLUMNS = ("psi_d", "psi_dd", "phi", "phi_d", "phi_dd", "theta", "theta_d", "theta_dd")  # of body_g
@@ -21,15 +23,46 @@ REF_COLUMNS = ("gx_ref", "gy_ref", "gz_ref")
 CSV_COLUMNS = ("t", *JOINT_COLUMNS, *G_COLUMNS, *REF_COLUMNS)
 
 
-PLANNER_ERROR = "planner error"  # SolverReport.status of a plan whose planner raised (planners.base.failed_plan)
+@dataclass(frozen=True)
+class Handover:
+    """The banded method stopped (reason) and IPOPT went on from its point."""
+
+    reason: SolverStatus
+    ipopt_status: SolverStatus
+    ipopt_iterations: int
+
+    def as_dict(self) -> dict[str, object]:
+        return {"reason": str(self.reason), "ipopt_status": str(self.ipopt_status),
+                "ipopt_iterations": self.ipopt_iterations}
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One solve of the optimal planner: what it was ("analytic guess", "tightening 1"), its
+    solver, iterations and status, and the hand-over to IPOPT where there was one."""
+
+    label: str
+    solver: str
+    iterations: int
+    status: SolverStatus
+    handover: Handover | None = None
+
+    def as_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {"attempt": self.label, "solver": self.solver, "iterations": self.iterations,
+                                  "status": str(self.status)}
+        if self.handover is not None:
+            out |= {"ipopt_iterations": self.handover.ipopt_iterations,
+                    "ipopt_status": str(self.handover.ipopt_status)}
+        return out
 
 
 @dataclass(frozen=True)
 class SolverReport:
-    """What a solver said: like scipy's OptimizeResult, a failure is a result with a reason."""
+    """What a planner said: like scipy's OptimizeResult, a failure is a result with a reason.
+    attempts: the optimal planner's solves in order (empty for the marching planners)."""
 
     success: bool
-    status: str
+    status: SolverStatus
     message: str = ""
     iterations: int = 0
     objective: float = float("nan")
@@ -37,9 +70,24 @@ class SolverReport:
     setup_s: float = 0.0
     solve_s: float = 0.0
     extra: dict[str, object] = field(default_factory=dict)
+    attempts: tuple[Attempt, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", SolverStatus(self.status))
+
+    @property
+    def handovers(self) -> tuple[Handover, ...]:
+        return tuple(a.handover for a in self.attempts if a.handover is not None)
 
     def as_dict(self) -> dict[str, object]:
-        return {k: v for k, v in self.__dict__.items()}
+        """summary.json's solver (a public format): the attempts and hand-overs in extra."""
+        out = {k: v for k, v in self.__dict__.items() if k != "attempts"}
+        out["status"] = str(self.status)
+        if self.attempts:
+            out["extra"] = {**self.extra, "fallbacks_to_ipopt": [str(h.reason) for h in self.handovers],
+                            "handovers": [h.as_dict() for h in self.handovers],
+                            "attempts": [a.as_dict() for a in self.attempts]}
+        return out
 
 
 @dataclass(frozen=True)
@@ -54,13 +102,16 @@ class Plan:
     joints: np.ndarray
     g: np.ndarray
     g_ref: np.ndarray
-    method: str
+    method: Method
     solver: SolverReport | None = None
     settings: dict[str, object] = field(default_factory=dict)
     point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # per joint column, the step of its values as written in the file it was read from (10^-d for
     # d decimals); 0 for a plan computed here, at full precision
     rounding: tuple[float, ...] = (0.0,) * 9
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "method", Method(self.method))
 
     def column(self, name: str) -> np.ndarray:
         return self.joints[:, JOINT_COLUMNS.index(name)]
@@ -135,7 +186,7 @@ def make_plan(
     joints: np.ndarray,
     g_ref: np.ndarray,
     machine: Machine,
-    method: str,
+    method: Method | str,
     solver: SolverReport | None = None,
     settings: dict[str, object] | None = None,
     point_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -190,7 +241,7 @@ def extra_columns(plan: Plan, machine: Machine) -> dict[str, np.ndarray]:
     return out
 
 
-def read_plan_csv(path: Path, method: str = "file") -> Plan:
+def read_plan_csv(path: Path, method: Method = Method.FILE) -> Plan:
     """Read a plan CSV (htc-plan's, or another program's with the same public columns first;
     extra columns after them are ignored). Raises ProblemError naming the line and the rule for a
     file that cannot be read, a wrong header, a value that is not a finite number, fewer than two

@@ -2,52 +2,28 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from enum import StrEnum
 from pathlib import Path
 
 from .demand import Demand, demand_from_segments, read_demand_csv, read_segments, seat_to_cabin
 from .errors import ProblemError
 from .machine import AXES, Machine, default_machine, find_machine
+from .settings import (  # noqa: F401 - the settings' names, also known here
+    ARM_OFFSET_METHODS,
+    METHODS,
+    PLANNERS,
+    SETTINGS,
+    SOLVERS,
+    WARM_STARTS,
+    ArmOffset,
+    Method,
+    PlannerSettings,
+    Solver,
+    WarmStart,
+    read_settings,
+)
 from .tomlread import Table, read_toml
-
-
-class Method(StrEnum):
-    """Planners: the paper's analytic inverse kinematics, its limited version, the optimal one."""
-
-    ANALYTIC = "analytic"
-    LIMITED = "limited"
-    OPTIMAL = "optimal"
-
-
-class ArmOffset(StrEnum):
-    """How the analytic planner lowers |G|: by time reversal (ours) or the paper's elliptic series."""
-
-    REVERSAL = "reversal"
-    ELLIPTIC = "elliptic"
-
-
-class Solver(StrEnum):
-    """NLP solvers of the optimal planner."""
-
-    BANDED = "banded"
-    IPOPT = "ipopt"
-    FATROP = "fatrop"
-
-
-class WarmStart(StrEnum):
-    """First guesses of the optimal planner."""
-
-    ANALYTIC = "analytic"
-    LIMITED = "limited"
-    QUASI_STATIC = "quasi-static"
-
-
-METHODS = tuple(Method)
-ARM_OFFSET_METHODS = tuple(ArmOffset)
-SOLVERS = tuple(Solver)
-WARM_STARTS = tuple(WarmStart)
-_ENUMS = {"method": Method, "arm_offset": ArmOffset, "solver": Solver, "warm_start": WarmStart}
 
 
 @dataclass(frozen=True)
@@ -57,33 +33,6 @@ class VestibularThresholds:
 
     rate_deg_per_s: float = 2.0
     acceleration_deg_per_s2: float = 0.5
-
-
-@dataclass(frozen=True)
-class PlannerSettings:
-    """How to plan. Times in s; weights on the (x, y, z) squared G error."""
-
-    method: Method = Method.OPTIMAL
-    arm_offset: ArmOffset = ArmOffset.REVERSAL
-    control_dt_s: float = 0.05
-    weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    regularisation: float = 1e-4
-    solver: Solver = Solver.BANDED
-    warm_start: WarmStart = WarmStart.ANALYTIC
-    max_iter: int = 500
-    tol: float = 1e-10
-    time_limit_s: float | None = None
-    rate_weight: float = 0.0  # on the head's squared angular rate (g² per (rad/s)²)
-    coupled_weight: float = 0.0  # on the squared cross-coupled angular acceleration (g² per (rad/s²)²)
-    cone_deg: float = 0.0  # G may point this far off the demanded direction at no cost (COHAM)
-
-    def __post_init__(self) -> None:
-        for name, kind in _ENUMS.items():  # the same spellings in TOML, on the command line and in JSON
-            object.__setattr__(self, name, kind(getattr(self, name)))
-
-    def as_dict(self) -> dict[str, object]:
-        return {k: (list(v) if isinstance(v, tuple) else str(v) if isinstance(v, StrEnum) else v)
-                for k, v in self.__dict__.items()}
 
 
 @dataclass(frozen=True)
@@ -106,7 +55,22 @@ class Problem:
         return 1.0 / self.rate_hz
 
     def with_settings(self, **changes: object) -> Problem:
+        """The problem with settings changed, unchecked (the planners' own changes; a user's go
+        through configured)."""
         return replace(self, settings=replace(self.settings, **changes))
+
+    def configured(self, changes: Mapping[str, object], file: str = "settings",
+                   names: Mapping[str, str] | None = None, text: bool = False) -> Problem:
+        """The problem with the settings changed, each checked by its setting; ProblemError names
+        file and the key (names: the name the user wrote it under, such as a command-line flag);
+        text: values may be text to parse (the command line's)."""
+        names = names or {}
+        checked: dict[str, object] = {}
+        for key, value in changes.items():
+            if key not in SETTINGS:
+                raise ProblemError(file, names.get(key, key), value, f"unknown setting (known: {', '.join(SETTINGS)})")
+            checked[key] = SETTINGS[key].check(value, self.rate_hz, file, names.get(key, key), text)
+        return replace(self, settings=replace(self.settings, **checked)) if checked else self
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -128,7 +92,7 @@ def load_problem(path: str | Path) -> Problem:
     table = top.table("demand", required=True)
     demand = _read_demand(table, path)
     point, point_m = _read_point(table, machine)
-    settings = _read_settings(top.table("planner"), rate)
+    settings = read_settings(top.table("planner"), rate)
     thresholds = _read_thresholds(top.table("vestibular"))
     seat = table.number("seat_back_deg", 0.0, low=-90.0, high=90.0)
     return Problem(name, machine, demand, rate, settings, file, point, point_m, thresholds, seat)
@@ -171,28 +135,11 @@ def _read_demand(table: Table, path: Path) -> Demand:
     return seat_to_cabin(demand, seat) if seat else demand
 
 
-def _read_settings(table: Table, rate_hz: float) -> PlannerSettings:
-    table.check_keys(["method", "arm_offset", "control_dt_s", "weights", "regularisation",
-                      "solver", "warm_start", "max_iter", "tol", "time_limit_s", "rate_weight",
-                      "coupled_weight", "cone_deg"])
-    d = PlannerSettings()
-    control_dt = table.number("control_dt_s", d.control_dt_s, positive=True, low=1.0 / rate_hz, high=10.0)
-    weights = table.numbers("weights", 3, d.weights, nonnegative=True)
-    if sum(weights) <= 0:
-        raise table.fail("weights", list(weights), "at least one weight must be greater than 0")
-    limit = table.number("time_limit_s", positive=True) if table.has("time_limit_s") else None
-    return PlannerSettings(
-        method=table.string("method", d.method, METHODS),
-        arm_offset=table.string("arm_offset", d.arm_offset, ARM_OFFSET_METHODS),
-        control_dt_s=control_dt,
-        weights=weights,  # type: ignore[arg-type]
-        regularisation=table.number("regularisation", d.regularisation, nonnegative=True, high=1.0),
-        solver=table.string("solver", d.solver, SOLVERS),
-        warm_start=table.string("warm_start", d.warm_start, WARM_STARTS),
-        max_iter=table.integer("max_iter", d.max_iter, low=1, high=100_000),
-        tol=table.number("tol", d.tol, positive=True, high=1.0),
-        time_limit_s=limit,
-        rate_weight=table.number("rate_weight", d.rate_weight, nonnegative=True, high=1e6),
-        coupled_weight=table.number("coupled_weight", d.coupled_weight, nonnegative=True, high=1e6),
-        cone_deg=table.number("cone_deg", d.cone_deg, nonnegative=True, high=45.0),
-    )
+def variation(problem: Problem, text: str, option: str = "--vs") -> Problem:
+    """The problem with one setting that compare --vs may change set from KEY=VALUE."""
+    key, _, value = text.partition("=")
+    key = key.strip()
+    vary = [k for k, s in SETTINGS.items() if s.vary]
+    if key not in vary:
+        raise ProblemError("command line", option, text, f"the key must be one of {', '.join(vary)}")
+    return problem.configured({key: value.strip()}, "command line", {key: f"{option} {key}"}, text=True)

@@ -24,12 +24,12 @@ import numpy as np
 
 from ..model.machine import Machine
 from ..model.problem import Solver
+from ..model.status import SolverStatus
 from . import ipm, shooting, spline
 from .assembly import WindowNLP, window_nlp
 from .buffered import sole_blas_thread
 from .declaration import DEFAULT_FEATURES, NX, Features, Terms, bounds, control_scale, declared, features, state_scale
 from .grid import Grid
-from .status import SolverStatus
 
 
 @dataclass(frozen=True)

@@ -89,7 +89,7 @@ def compiled(fn: ca.Function) -> ca.Function:
 def _declaring_source() -> str:
     """The hash of the source of htc_plan's model and optimal packages, which declare the functions,
     and of htc_plan's version (for an installation without its .py files)."""
-    from .. import __version__
+    from ..version import __version__
 
     root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256(__version__.encode())

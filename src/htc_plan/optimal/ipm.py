@@ -25,12 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.status import SolverStatus
 from .bandsolve import solve as banded_solve
 from .restoration import restore
-from .status import SolverStatus
 from .windows import Evaluation, Layout, Point, Structure, WindowFunctions, factorise, start_point
 
-__all__ = ["IpmResult", "Iterate", "Structure", "WindowFunctions", "solve"]
+__all__ = ["IpmResult", "Iterate", "NewtonSystem", "Structure", "WindowFunctions", "solve"]
 
 TAU_MIN = 0.99  # fraction-to-boundary
 ARMIJO = 1e-4
@@ -96,7 +96,7 @@ def _nonzero(lam: np.ndarray, has: np.ndarray) -> np.ndarray:
     return np.where(has, lam, 1.0)
 
 
-class _Newton:
+class NewtonSystem:
     """The condensed Newton system at one point, solved for any complementarity target."""
 
     def __init__(self, lay: Layout, ev: Evaluation, pt: Point, chol: np.ndarray,
@@ -207,7 +207,7 @@ class _Filter:
         self.entries: list[tuple[float, float]] = []
         self.theta_max: float | None = None
 
-    def search(self, fns: WindowFunctions, lay: Layout, par: np.ndarray, nt: _Newton, st: Point,
+    def search(self, fns: WindowFunctions, lay: Layout, par: np.ndarray, nt: NewtonSystem, st: Point,
                alpha: float, mu: float) -> float | None:
         """The accepted primal step length along st from at most alpha, or None."""
         pt = nt.pt
@@ -240,7 +240,7 @@ class _Filter:
         return None
 
 
-def _predictor_corrector(nt: _Newton, mu: float, tol: float, infeasible: bool
+def _predictor_corrector(nt: NewtonSystem, mu: float, tol: float, infeasible: bool
                          ) -> tuple[Point, float, float, float]:
     """Mehrotra's step: the affine-scaling predictor sets the centring of the corrector (at least
     SIGMA_INFEASIBLE while the constraints are violated, so slacks do not reach their bounds
@@ -336,7 +336,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         if chol is None:
             status = SolverStatus.REGULARISATION_FAILED
             break
-        nt = _Newton(lay, ev, pt, chol, (r_l, r_u, r_d))
+        nt = NewtonSystem(lay, ev, pt, chol, (r_l, r_u, r_d))
         if monotone:
             st = nt.step(pt.s_l * pt.lam_l - mu_fixed, pt.s_u * pt.lam_u - mu_fixed)
             target = mu_fixed

@@ -16,13 +16,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..checks.verify import Verification, verify
-from ..model.plan import Plan, SolverReport, make_plan
-from ..model.problem import Problem, WarmStart
-from ..planners.base import Hooks
+from ..model.plan import Attempt, Handover, Plan, SolverReport, make_plan
+from ..model.problem import Method, Problem, WarmStart
+from ..model.status import SolverStatus
+from ..planners.base import Hooks, Planned
 from .backends import Banded, Options, Solution, Task, backend
 from .declaration import Terms, cost_terms, data, features, tightened
 from .grid import Grid, control_grid, dense, rollout, stage_parameters
-from .status import SolverStatus
 from .warmstart import guess_from_plan, initial_state, named_guess
 
 TIGHTEN_ROUNDS = 4
@@ -65,37 +65,21 @@ def _settled_error(plan: Plan, settle_s: float = 2.0) -> float:
 
 
 @dataclass(frozen=True)
-class Handover:
-    """The banded method stopped (reason) and IPOPT went on from its point."""
-
-    reason: SolverStatus
-    ipopt_status: SolverStatus
-    ipopt_iterations: int
-
-    def as_dict(self) -> dict[str, object]:
-        return {"reason": str(self.reason), "ipopt_status": str(self.ipopt_status),
-                "ipopt_iterations": self.ipopt_iterations}
-
-
-@dataclass(frozen=True)
-class Solved:
-    """What the kept plan rests on: the problem and grid it was solved on, the task (data, demand,
-    initial state), the solve (with the limit rows' multipliers where the solver gives them) and
-    the factors its limits were tightened by; the plan returned, and verify's judgement of it on
-    its machine (made to choose it: the caller need not verify the same arrays again). Handed to
-    Hooks.on_result, for the sensitivity and the outcome."""
+class Solved(Planned):
+    """The optimal planner's answer: the plan kept and its verification (made to choose it), and
+    what the plan rests on: the problem and grid it was solved on, the task (data, demand, initial
+    state), the solve (with the limit rows' multipliers where the solver gives them) and the
+    factors its limits were tightened by (for the sensitivity)."""
 
     problem: Problem
     grid: Grid
     task: Task
     solution: Solution
     factors: Mapping[str, float]
-    plan: Plan
-    verification: Verification
 
 
 @dataclass(frozen=True)
-class _Attempt:
+class _Candidate:
     """One solve and what it gives on the output grid."""
 
     sol: Solution
@@ -120,16 +104,13 @@ class _Run:
     solver: Banded | object
     iterations: int = 0
     solve_s: float = 0.0
-    handovers: list[Handover] = field(default_factory=list)
-    attempts: list[dict[str, object]] = field(default_factory=list)  # what each attempt's iterations were
+    attempts: list[Attempt] = field(default_factory=list)  # each solve, in order
 
-    def attempt(self, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float], label: str) -> _Attempt:
+    def attempt(self, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float], label: str) -> _Candidate:
         """Solve from (x, u); label names the attempt in the report ("analytic guess", "tightening 1")."""
         sol = self.solver.solve(self.task, x, u, factors)
         self.iterations, self.solve_s = self.iterations + sol.iterations, self.solve_s + sol.solve_s
-        part: dict[str, object] = {"attempt": label, "solver": str(self.problem.settings.solver),
-                                   "iterations": sol.iterations, "status": str(sol.status)}
-        self.attempts.append(part)
+        part = Attempt(label, str(self.problem.settings.solver), sol.iterations, sol.status)
         if (isinstance(self.solver, Banded) and not sol.converged and sol.status is not SolverStatus.TIME_LIMIT
                 and sol.resume is not None and time.perf_counter() < self.task.deadline):
             # The banded method has no feasibility restoration: IPOPT goes on from where it stopped.
@@ -140,21 +121,26 @@ class _Run:
             budget = (min(limit, max(MIN_HANDOVER_ITERATIONS, limit // 10))
                       if sol.status is SolverStatus.MAX_ITERATIONS else None)
             more = self.solver.continue_with_ipopt(self.task, sol.resume, factors, budget)
-            self.handovers.append(Handover(sol.status, more.status, more.iterations))
-            part.update(ipopt_iterations=more.iterations, ipopt_status=str(more.status))
+            part = replace(part, handover=Handover(sol.status, more.status, more.iterations))
             self.iterations, self.solve_s = self.iterations + more.iterations, self.solve_s + more.solve_s
             sol = replace(more, solve_s=sol.solve_s + more.solve_s)
+        self.attempts.append(part)
         return self.judge(sol)
 
-    def judge(self, sol: Solution) -> _Attempt:
+    def judge(self, sol: Solution) -> _Candidate:
         m = self.problem.machine
         xs = rollout(self.task.x0, sol.u, self.grid.h)
-        plan = make_plan(self.t_out, dense(self.grid, xs, sol.u, self.t_out), self.g_ref, m, "optimal",
+        plan = make_plan(self.t_out, dense(self.grid, xs, sol.u, self.t_out), self.g_ref, m, Method.OPTIMAL,
                          point_m=self.problem.point_m)
-        return _Attempt(sol, xs, plan, verify(plan, m))
+        return _Candidate(sol, xs, plan, verify(plan, m))
 
 
 def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan | None = None) -> Plan:
+    """The optimal plan with its report (solve_optimal's plan)."""
+    return solve_optimal(problem, hooks, warm_start).plan
+
+
+def solve_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan | None = None) -> Solved:
     """Plan the whole profile as one NLP, warm-started from warm_start (default: the problem's
     warm start); checked on the output grid and re-solved with tightened limits until verify passes.
 
@@ -191,7 +177,7 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
         second = WarmStart.ANALYTIC if first == WarmStart.QUASI_STATIC else WarmStart.QUASI_STATIC
         tried.append(str(second))
         best = min(best, run.attempt(*named_guess(problem, grid, second), factors, f"{second} guess"),
-                   key=_Attempt.key)
+                   key=_Candidate.key)
     rounds = 0
     while not best.ver.ok and rounds < TIGHTEN_ROUNDS and best.sol.converged and time.perf_counter() < deadline:
         broken = {c.name: abs(c.high if c.nearest > 0 else c.low) / max(abs(c.nearest), 1e-12)
@@ -204,12 +190,10 @@ def plan_optimal(problem: Problem, hooks: Hooks | None = None, warm_start: Plan 
     settings = {"control_dt_s": grid.h, "intervals": grid.n, "solver": str(s.solver),
                 "warm_start": tried[0], "planning_s": time.perf_counter() - total}
     plan = replace(chosen.plan, solver=report, settings=settings)  # its G is the forward kinematics already
-    if hooks.on_result is not None:
-        hooks.on_result(Solved(problem, grid, task, chosen.sol, dict(factors), plan, chosen.ver))
-    return plan
+    return Solved(plan, chosen.ver, problem, grid, task, chosen.sol, dict(factors))
 
 
-def _keep_warm_start(run: _Run, u_guess: np.ndarray, best: _Attempt) -> _Attempt | None:
+def _keep_warm_start(run: _Run, u_guess: np.ndarray, best: _Candidate) -> _Candidate | None:
     """The warm start's own controls, re-integrated, when that plan keeps every limit and scores
     better than the solver's point (a solver never hands back worse than a feasible start)."""
     xs = rollout(run.task.x0, u_guess, run.grid.h)
@@ -220,7 +204,7 @@ def _keep_warm_start(run: _Run, u_guess: np.ndarray, best: _Attempt) -> _Attempt
     return kept if kept.ver.ok and (not best.ver.ok or score < best.sol.objective) else None
 
 
-def _report(run: _Run, best: _Attempt, kept: _Attempt | None, setup_s: float, rounds: int, tried: list[str],
+def _report(run: _Run, best: _Candidate, kept: _Candidate | None, setup_s: float, rounds: int, tried: list[str],
             factors: Mapping[str, float], solver: object) -> SolverReport:
     """The solver's word on its best attempt (status, dynamics gap), and the outcome of the plan
     that is kept (the warm start's own where it keeps every limit and scores better)."""
@@ -239,14 +223,13 @@ def _report(run: _Run, best: _Attempt, kept: _Attempt | None, setup_s: float, ro
     else:
         success, message = True, "converged; every limit holds on the output grid"
     return SolverReport(
-        success=success, status=str(sol.status), message=message, iterations=run.iterations,
+        success=success, status=sol.status, message=message, iterations=run.iterations,
         objective=(kept or best).sol.objective, constraint_violation=gap, setup_s=setup_s, solve_s=run.solve_s,
         extra={"nlp_variables": solver.n_vars, "nlp_constraints": solver.n_cons, "tighten_rounds": rounds,
                "guesses_tried": tried, "limit_factors": [round(factors.get(n, 1.0), 6) for n in FACTOR_ORDER],
                "limit_factors_by_name": {k: round(v, 6) for k, v in factors.items()},
-               "intervals": run.grid.n, "warm_start_kept": kept is not None,
-               "fallbacks_to_ipopt": [str(h.reason) for h in run.handovers],
-               "handovers": [h.as_dict() for h in run.handovers], "attempts": run.attempts},
+               "intervals": run.grid.n, "warm_start_kept": kept is not None},
+        attempts=tuple(run.attempts),
     )
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.status import SolverStatus
 from .bandsolve import cholesky, solve
-from .status import SolverStatus
 from .windows import Evaluation, Layout, Point, WindowFunctions, start_point, upper
 
 ARMIJO = 1e-4

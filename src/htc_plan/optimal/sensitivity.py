@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..checks.verify import Verification, verify
+from ..checks.verify import Verification
 from ..model.machine import Machine
 from ..model.plan import Plan, make_plan
 from ..model.problem import Problem
@@ -44,8 +44,8 @@ from . import spline
 from .buffered import Buffered
 from .declaration import bounds, data, declared
 from .grid import dense, rollout
-from .ipm import _Newton, dual_residual
-from .planner import Solved, plan_optimal, terms_of
+from .ipm import NewtonSystem, dual_residual
+from .planner import Solved, solve_optimal, terms_of
 from .windows import Evaluation, Layout, Point, factorise
 
 SHARE = 0.1  # the default change of a limit: 10 % more of it
@@ -56,7 +56,7 @@ AXES = ("gx", "gy", "gz")
 
 
 @dataclass(frozen=True)
-class Outcome:
+class Score:
     """The objective (g²·s) and the largest G error (g, on which axis) of one plan."""
 
     objective: float
@@ -68,7 +68,7 @@ class Outcome:
 
 
 @dataclass(frozen=True)
-class Predicted(Outcome):
+class Predicted(Score):
     """The prediction: objective by the trapezoid rule, and to first order (multipliers at the optimum)."""
 
     first_order: float = math.nan
@@ -78,7 +78,7 @@ class Predicted(Outcome):
 
 
 @dataclass(frozen=True)
-class Resolved(Outcome):
+class Resolved(Score):
     """A re-solve on the changed machine: its outcome, whether it keeps every limit, its run time."""
 
     success: bool = False
@@ -100,7 +100,7 @@ class Sensitivity:
     unit: str
     value: float
     changed_value: float
-    now: Outcome
+    now: Score
     slope: float | None  # dJ*/d(limit), g²·s per unit of the limit, from the multipliers
     predicted: Predicted | None
     resolved: Resolved | None
@@ -236,14 +236,14 @@ class Predictor:
         chol, _ = factorise(lay.free_band(ev.upper), 0.0)
         if chol is None:
             raise FloatingPointError("the sensitivity system could not be factorised")
-        newton = _Newton(lay, ev, pt, chol, (r_l, r_u, dual_residual(lay, ev)))
+        newton = NewtonSystem(lay, ev, pt, chol, (r_l, r_u, dual_residual(lay, ev)))
         zero = np.zeros_like(pt.s_l)
         st = newton.step(zero, zero)  # complementarity products kept as they are
         _, u = spline.states_and_inputs(m, (y + st.y).reshape(-1, spline.NB), grid.h)
         xs = rollout(solved.task.x0, u, grid.h)
         plan = solved.plan
         lam = (np.maximum(pt.lam_l + st.lam_l, 0.0) * ratio, np.maximum(pt.lam_u + st.lam_u, 0.0) * ratio)
-        return make_plan(plan.t, dense(grid, xs, u, plan.t), plan.g_ref, m, "optimal", point_m=plan.point_m), xs, lam
+        return make_plan(plan.t, dense(grid, xs, u, plan.t), plan.g_ref, m, plan.method, point_m=plan.point_m), xs, lam
 
     def predict(self, m: Machine) -> Predicted:
         """The changed machine's objective, to first order (the multipliers at the optimum) and by the
@@ -258,8 +258,8 @@ class Predictor:
 def resolve(problem: Problem, machine: Machine, hooks: object | None = None) -> Resolved:
     """The optimal planner afresh on the problem with this machine."""
     start = time.perf_counter()
-    plan = plan_optimal(replace(problem, machine=machine), hooks)  # type: ignore[arg-type]
-    ver = verify(plan, machine)
+    solved = solve_optimal(replace(problem, machine=machine), hooks)  # type: ignore[arg-type]
+    plan, ver = solved.plan, solved.verification
     s = plan.solver
     return Resolved(s.objective if s else math.nan, *_largest_error(plan), success=bool(s and s.success and ver.ok),
                     status=s.status if s else "", planning_s=time.perf_counter() - start)
@@ -271,16 +271,15 @@ def sensitivities(solved: Solved, keys: Iterable[str] | None = None, share: floa
     change (default: every binding limit of the plan and every limit whose multipliers predict a
     change of the objective above SIGNIFICANT of it); share: how much more of each (0.1: 10 %);
     re_solve: also plan afresh on each changed machine (costs a plan each)."""
-    problem, plan = solved.problem, solved.plan
+    problem, plan, ver = solved.problem, solved.plan, solved.verification
     m = problem.machine
-    ver = verify(plan, m)
     pred = Predictor(solved)
     why = pred.solved.solution.duals.source if pred.trusted and pred.solved.solution.duals else (
         "none: the solve did not converge" if not solved.solution.converged
         else "none: the solver gave no multipliers (re-solve only)")
     if keys is None:
         keys = _default_keys(solved, ver, pred, share)
-    now = Outcome(plan.solver.objective if plan.solver else pred.cost, *_largest_error(plan))
+    now = Score(plan.solver.objective if plan.solver else pred.cost, *_largest_error(plan))
     units = machine_keys()
     out = []
     for key in dict.fromkeys(keys):

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.kinematics import arm_frame_g, steady_arm_speed
+from ..model.inverse import cabin_angles
+from ..model.kinematics import steady_arm_speed
 from ..model.machine import Machine
 from ..model.plan import Plan, achieved_g
 from ..model.problem import Problem, WarmStart
-from ..planners.analytic import pitch_angle, plan_analytic, roll_angle
+from ..planners.analytic import analytic_motion
 from .declaration import NX, PITCH, ROLL, limits
 from .grid import Grid
 
@@ -41,11 +42,8 @@ def quasi_static(m: Machine, g_ref: np.ndarray, point_m: tuple[float, float, flo
 def _centre_steady(m: Machine, g_ref: np.ndarray) -> np.ndarray:
     d, gr = m.arm_length_m, m.gravity_m_per_s2
     v = np.minimum(steady_arm_speed(np.linalg.norm(g_ref, axis=1), d, gr), m.arm.max_speed or np.inf)
-    gx0, gy0, gz0 = arm_frame_g(v, np.zeros_like(v), d, gr)
-    phi = roll_angle(g_ref[:, 1], gx0)
-    s = gx0 * np.sin(phi) + gz0 * np.cos(phi)
-    theta = pitch_angle(g_ref[:, 0], g_ref[:, 2], s, gy0)
     z = np.zeros_like(v)
+    phi, theta = cabin_angles(g_ref, v, z, d, gr)
     return np.column_stack([v, z, phi, z, z, theta, z, z])
 
 
@@ -80,7 +78,7 @@ def named_guess(problem: Problem, grid: Grid, name: WarmStart) -> tuple[np.ndarr
     if name is WarmStart.QUASI_STATIC:
         return guess_from_states(m, grid, quasi_static(m, problem.demand.sample(grid.nodes), problem.point_m))
     if name is WarmStart.LIMITED:
-        from ..planners.limited import plan_limited  # ruckig, only for this warm start
+        from ..planners.limited import solve_limited  # ruckig, only for this warm start
 
-        return guess_from_plan(m, grid, plan_limited(problem))
-    return guess_from_plan(m, grid, plan_analytic(problem, judged=False))
+        return guess_from_plan(m, grid, solve_limited(problem).plan)
+    return guess_from_plan(m, grid, analytic_motion(problem))

@@ -9,7 +9,7 @@ import math
 
 from ..checks.verify import BINDING_RTOL, bound_text
 from .costs import verb
-from .report import fmt_windows
+from .text import fmt_windows
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }

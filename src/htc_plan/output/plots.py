@@ -286,3 +286,17 @@ def plan_figures(plan: Plan, verification: Verification, machine: Machine) -> di
     return {"g": g_figure(plan, machine, verification), "arm": arm_figure(plan, machine, verification),
             "gimbal": gimbal_figure(plan, machine, verification), "body": body_figure(plan, machine),
             "timeline": timeline_figure(plan, verification)}
+
+
+def png(fig: Figure) -> bytes:
+    """The figure as PNG bytes (100 dpi)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    return buf.getvalue()
+
+
+def plan_pngs(plan: Plan, verification: Verification, machine: Machine) -> dict[str, bytes]:
+    """The plan's figures as PNG bytes, by file stem."""
+    return {name: png(fig) for name, fig in plan_figures(plan, verification, machine).items()}

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import re
 import textwrap
 from dataclasses import dataclass
-
-import htc_plan
 
 from ..checks.departures import Departure, departures
 from ..checks.diagnose import Finding
@@ -14,25 +11,14 @@ from ..checks.outcome import Outcome
 from ..checks.verify import BINDING_RTOL, LimitCheck, Verification
 from ..checks.vestibular import Vestibular, vestibular
 from ..model.plan import Plan
-from ..model.problem import Problem
-
-
-def fmt_windows(ws: tuple[tuple[float, float], ...], most: int = 3) -> str:
-    """'12.30-12.85 s, 40.00-40.10 s (+2 more)'."""
-    if not ws:
-        return ""
-    text = ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in ws[:most])
-    return text + (f" (+{len(ws) - most} more)" if len(ws) > most else "")
+from ..model.problem import Method, Problem
+from ..version import __version__
+from .text import WIDTH, fmt_windows, table
+from .verdict import plan_verdict
 
 
 def _status(c: LimitCheck) -> str:
     return "VIOLATED" if c.violated else ("binding" if c.binding else "ok")
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
-    line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()  # noqa: E731
-    return "\n".join([line(header), line(["-" * w for w in widths]), *map(line, rows)])
 
 
 def limit_table(v: Verification) -> str:
@@ -41,19 +27,12 @@ def limit_table(v: Verification) -> str:
     bound, BINDING_RTOL) and the windows of violation."""
     rows = [[c.name, f"{c.peak:.4g}", f"{c.peak_time_s:.3f}", f"{c.bound_text()} {c.unit}",
              f"{c.margin:.4g}", f"{c.nearest_time_s:.3f}", _status(c), fmt_windows(c.windows)] for c in v.checks]
-    table = _table(["limit", "peak", "at s", "limit", "margin", "at s", "status", "violated during"], rows)
+    text = table(["limit", "peak", "at s", "limit", "margin", "at s", "status", "violated during"], rows)
     note = f"\n(binding: within {BINDING_RTOL:.0%} of the bound, at least {BINDING_RTOL:g} of its unit)"
     if any(c.name.endswith(".consistency") for c in v.checks):
         note += ("\n(*.consistency: how far a joint's angle, rate and acceleration columns disagree beyond the "
                  "tolerance\n the grid step and its jerk limit allow, in rad/s; 0: they describe one motion)")
-    return table + note
-
-
-def wrapped(text: str) -> str:
-    """A long line (a verdict) wrapped to WIDTH columns, continued with an indent; a number stays
-    on the line of its unit ("2.40 s", "±10 g")."""
-    kept = re.sub(r"(\d) (?=(s|g|g/s|rad/s²|rad/s³|rad/s|rad)\b)", "\\1\u00a0", text)
-    return textwrap.fill(kept, WIDTH, subsequent_indent="  ", break_on_hyphens=False).replace("\u00a0", " ")
+    return text + note
 
 
 def departures_text(deps: tuple[Departure, ...], most: int = 8) -> str:
@@ -75,29 +54,23 @@ def solver_text(plan: Plan) -> str:
     s = plan.solver
     if s is None:
         return ""
-    if plan.method != "optimal":
+    if plan.method is not Method.OPTIMAL:
         return f"planner: {s.status} ({s.message}); {s.solve_s:.3f} s"
-    attempts = s.extra.get("attempts") or []
-    parts = []
-    for a in attempts:
-        text = f"{a['attempt']}: {a['iterations']}"
-        if "ipopt_iterations" in a:
-            text += f" {a['solver']} + {a['ipopt_iterations']} IPOPT"
-        parts.append(text)
-    detail = f" ({', '.join(parts)})" if len(parts) > 1 or any("ipopt_iterations" in a for a in attempts) else ""
+    parts = [f"{a.label}: {a.iterations}" + (f" {a.solver} + {a.handover.ipopt_iterations} IPOPT" if a.handover else "")
+             for a in s.attempts]
+    detail = f" ({', '.join(parts)})" if len(parts) > 1 or s.handovers else ""
     lines = [f"solver: {s.status} ({s.message}); {s.iterations} iterations{detail}, "
              f"setup {s.setup_s:.3f} s, solve {s.solve_s:.3f} s"]
-    for a in attempts:
-        if "ipopt_iterations" in a:
-            lines.append(f"  {a['attempt']}: the {a['solver']} solver stopped ({a['status']}) after "
-                         f"{a['iterations']} iterations; IPOPT went on from its point for {a['ipopt_iterations']} "
-                         f"({a['ipopt_status']})")
+    for a in s.attempts:
+        if a.handover is not None:
+            lines.append(f"  {a.label}: the {a.solver} solver stopped ({a.status}) after {a.iterations} iterations; "
+                         f"IPOPT went on from its point for {a.handover.ipopt_iterations} ({a.handover.ipopt_status})")
     return "\n".join(lines)
 
 
 def tracking_table(v: Verification) -> str:
     rows = [[e.axis, f"{e.rms:.4g}", f"{e.max:.4g}", f"{e.max_time_s:.3f}"] for e in v.tracking]
-    return _table(["error", "rms g", "max g", "max at s"], rows)
+    return table(["error", "rms g", "max g", "max at s"], rows)
 
 
 def vestibular_text(v: Vestibular) -> str:
@@ -156,26 +129,25 @@ def reading(problem: Problem, result: Outcome) -> Reading:
                    vestibular(result.plan, problem.vestibular))
 
 
-def summary(problem: Problem, result: Outcome, run_time_s: float, read: Reading | None = None) -> dict[str, object]:
-    """The contents of summary.json (a public format: extend, never rename); read: the plan's
-    reading, if already computed."""
-    from .verdict import plan_verdict  # (it formats with this module's helpers)
-
+def summary(problem: Problem, result: Outcome, run_time_s: float, read: Reading | None = None,
+            verdict: str | None = None) -> dict[str, object]:
+    """The contents of summary.json (a public format: extend, never rename); read and verdict:
+    the plan's reading and verdict, if already computed."""
     plan, verification, findings = result.plan, result.verification, result.findings
     read = read or reading(problem, result)
     return {
-        "htc_plan_version": htc_plan.__version__,
+        "htc_plan_version": __version__,
         "problem": problem.source,
         "name": problem.name,
         "machine": problem.machine.name,
         "point": {"name": problem.point, "offset_m": list(problem.point_m),
                   "note": "gx, gy, gz and their demands in plan.csv are G at this cabin point"},
-        "method": plan.method,
+        "method": str(plan.method),
         "rate_hz": problem.rate_hz,
-        "settings": {**problem.settings.as_dict(), **plan.settings, "method": plan.method},
+        "settings": {**problem.settings.as_dict(), **plan.settings, "method": str(plan.method)},
         "success": result.success,
         "exit_code": result.code,
-        "verdict": plan_verdict(result, problem.machine),
+        "verdict": verdict if verdict is not None else plan_verdict(result, problem.machine),
         "demand": {
             "duration_s": problem.demand.duration_s,
             "samples": len(plan.t),
@@ -209,9 +181,6 @@ def compare_row(method: str, result: Outcome, run_time_s: float) -> dict[str, ob
     }
 
 
-WIDTH = 100  # columns of the text tables that can grow with their contents
-
-
 def compare_table(rows: list[dict[str, object]]) -> str:
     """Tracking RMS/max per axis and |G|, the cross-coupled peak and run time, one row per planner
     (a --vs variant labelled "vs N" there and named below), then each planner's limits violated and
@@ -232,4 +201,4 @@ def compare_table(rows: list[dict[str, object]]) -> str:
         if r.get("solver_message"):
             limits += f"; {r['solver_message']}"
         notes.append(textwrap.fill(f"{label}: {limits}", WIDTH, subsequent_indent="  "))
-    return _table(header, body) + "\n" + "\n".join(notes)
+    return table(header, body) + "\n" + "\n".join(notes)

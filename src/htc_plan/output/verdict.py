@@ -10,8 +10,10 @@ from ..checks.diagnose import Finding
 from ..checks.outcome import EXIT_LIMIT, EXIT_OK, Outcome
 from ..checks.verify import bound_text
 from ..model.machine import AXES, Machine
-from ..model.plan import PLANNER_ERROR, Plan
-from .report import fmt_windows
+from ..model.plan import Plan
+from ..model.problem import Method
+from ..model.status import SolverStatus
+from .text import fmt_windows
 
 MOST = 3  # findings and broken limits named one by one; the rest counted
 
@@ -94,9 +96,9 @@ def plan_verdict(result: Outcome, machine: Machine) -> str:
               f"{_when(c.windows)})" for c in worst_first]
     reasons += _counted(broken, "broken limits")
     s = plan.solver
-    if s is not None and not s.success and (plan.method == "optimal" or not v.violated):
+    if s is not None and not s.success and (plan.method is Method.OPTIMAL or not v.violated):
         failed = f"the solver did not succeed ({s.status}: {s.message})"
-        reasons.append(s.message if s.status == PLANNER_ERROR else failed)
+        reasons.append(s.message if s.status is SolverStatus.PLANNER_ERROR else failed)
     if findings and v.ok and result.solver_ok:
         reasons.append("the plan itself keeps every limit")
     return f"exit {EXIT_LIMIT}: " + "; ".join(reasons)
@@ -115,3 +117,24 @@ def compare_verdict(optimal: Outcome, machine: Machine) -> str:
     """compare exits as the optimal plan does: its verdict, said so."""
     code, _, rest = plan_verdict(optimal, machine).partition(": ")
     return f"{code} (the optimal plan's): {rest}"
+
+
+def verdict_word(result: Outcome) -> tuple[str, str]:
+    """The verdict in one word of a study's table ("ok", "violated", "infeasible", "timed out",
+    "solver failed") and its reason in a phrase, by the same order as plan_verdict: a plan that
+    breaks a limit is worse than a demand it cannot follow."""
+    v = result.verification
+    if result.success:
+        return "ok", "every limit kept"
+    if v.violated:
+        return "violated", "breaks " + ", ".join(c.name for c in v.violated)
+    if result.findings:
+        worst: dict[tuple[str, str], Finding] = {}
+        for f in result.findings:  # the worst of each kind on each axis
+            key = (f.axis, f.kind)
+            if key not in worst or abs(f.worst) > abs(worst[key].worst):
+                worst[key] = f
+        return "infeasible", "; ".join(f"{f.axis} {f.kind}: {f.worst:.3g} {f.unit} (limit {f.limit:.3g} {f.unit})"
+                                       for f in worst.values())
+    status = result.plan.solver.status if result.plan.solver is not None else SolverStatus.OTHER
+    return ("timed out" if status is SolverStatus.TIME_LIMIT else "solver failed"), f"solver: {status}"

@@ -46,9 +46,9 @@ from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ru
 
 from ..model.machine import Machine
 from ..model.plan import Plan, make_plan
-from ..model.problem import Problem
-from .analytic import plan_analytic, with_report
-from .base import Hooks
+from ..model.problem import Method, Problem
+from .analytic import analytic_motion, judged
+from .base import Hooks, Planned
 from .braking import State, advance, reach, run, stop_extent, stop_phases
 
 TURN = 2.0 * math.pi
@@ -247,11 +247,11 @@ def follow(goal: np.ndarray, easy: np.ndarray, start: State, dt: float, limits: 
 OWN_JERK_STEPS = 4  # a gimbal the machine leaves jerk-unlimited reaches full acceleration in this many steps
 
 
-def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
-    """The analytic targets followed under the machine's limits with ruckig."""
+def solve_limited(problem: Problem, hooks: Hooks | None = None) -> Planned:
+    """The analytic targets followed under the machine's limits with ruckig, judged."""
     start = time.perf_counter()
     m, dt = problem.machine, problem.dt
-    target = plan_analytic(problem, judged=False)
+    target = analytic_motion(problem)
     t, g_ref = target.t, target.g_ref
     n = len(t)
     acc_lim = [m.arm.max_acceleration, m.roll.max_acceleration, m.pitch.max_acceleration]
@@ -290,10 +290,16 @@ def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
     flat = joints.reshape(n, 9)
     # the arm's angle from its speed (trapezoids): only speed and acceleration were followed
     flat[:, 0] = np.concatenate([[0.0], np.cumsum(0.5 * (flat[1:, 1] + flat[:-1, 1]) * np.diff(t))])
-    plan = make_plan(t, flat, g_ref, m, "limited", None, {"arm_offset": problem.settings.arm_offset}, problem.point_m)
+    plan = make_plan(t, flat, g_ref, m, Method.LIMITED, None, {"arm_offset": problem.settings.arm_offset},
+                     problem.point_m)
     extra = {"fallback_steps": declined, "braking_steps": braked,
              "locked_joints": [j for j in range(3) if j not in free]}
-    return with_report(plan, m, message, n - 1, time.perf_counter() - start, extra)
+    return judged(plan, m, message, n - 1, time.perf_counter() - start, extra)
+
+
+def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:
+    """The limited plan with its report (solve_limited's plan)."""
+    return solve_limited(problem, hooks).plan
 
 
 def _range(m: Machine, joint: int) -> tuple[float, float]:

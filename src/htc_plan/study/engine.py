@@ -16,7 +16,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from ..model.errors import ProblemError
-from .tasks import Task, finished_row, run_task
+from .tasks import Job, finished_row, run_task
 
 Row = dict[str, object]
 
@@ -29,7 +29,7 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def run_tasks(tasks: Sequence[Task], out: Path, workers: int | None = None, scheduler: str | None = None,
+def run_tasks(tasks: Sequence[Job], out: Path, workers: int | None = None, scheduler: str | None = None,
               show_progress: bool = False, on_row: Callable[[Row], None] | None = None) -> list[Row]:
     """Every task's row, in the order of tasks; each task writes its outputs under out/<name>/."""
     out = Path(out)
@@ -55,7 +55,7 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int | None = None, sche
     return [r for r in rows if r is not None]
 
 
-def _on_dask(tasks: Sequence[Task], todo: list[int], out: Path, workers: int | None, scheduler: str | None,
+def _on_dask(tasks: Sequence[Job], todo: list[int], out: Path, workers: int | None, scheduler: str | None,
              done: Callable[[int, Row], None]) -> None:
     from distributed import Client, LocalCluster, as_completed
 

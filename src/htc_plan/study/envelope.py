@@ -20,7 +20,7 @@ from ..model.machine import AXES, Machine
 from ..model.problem import Problem
 from ..model.tomlread import Table, read_toml
 from ..model.variants import machine_keys
-from .tasks import Task
+from .tasks import Job
 
 NATO_LEVEL_G, NATO_ONSET_G_PER_S = 9.0, 3.0  # the sustained level and onset a training centrifuge must reach
 ENVELOPE_AXES = (*AXES, "g")  # "g": |G| along the spec's direction
@@ -65,7 +65,7 @@ def cell_name(axis: str, level: float, onset: float) -> str:
     return f"{'g-magnitude' if axis == 'g' else axis}-{level:g}g-{onset:g}gps"
 
 
-def envelope_tasks(spec: EnvelopeSpec, machine: Machine, method: str | None = None) -> list[Task]:
+def envelope_tasks(spec: EnvelopeSpec, machine: Machine, method: str | None = None) -> list[Job]:
     """A task per cell, named by axis, level and onset rate, with those as its row's columns."""
     tasks = []
     for axis in spec.axes:
@@ -75,7 +75,7 @@ def envelope_tasks(spec: EnvelopeSpec, machine: Machine, method: str | None = No
                 problem = Problem(name, machine, demand(spec, axis, level, onset), spec.rate_hz,
                                   source=f"envelope: {axis} to {level:g} g at {onset:g} g/s")
                 labels = (("axis", axis), ("level_g", level), ("onset_g_per_s", onset))
-                tasks.append(Task(name, problem, method, labels))
+                tasks.append(Job(name, problem, method, labels))
     return tasks
 
 

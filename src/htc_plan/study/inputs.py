@@ -10,7 +10,7 @@ from pathlib import Path
 from ..model.errors import ProblemError
 from ..model.problem import Problem, load_problem
 from ..model.variants import machine_variant
-from .tasks import Task
+from .tasks import Job
 
 SUFFIXES = (".toml", ".csv")
 
@@ -71,7 +71,7 @@ def variant_label(assignments: tuple[tuple[str, float], ...]) -> str:
 
 
 def tasks_for(named: list[tuple[str, Problem]], vary: Vary = (), method: str | None = None,
-              labels: dict[str, tuple[tuple[str, object], ...]] | None = None) -> list[Task]:
+              labels: dict[str, tuple[tuple[str, object], ...]] | None = None) -> list[Job]:
     """A task per problem and machine variant; the variant's values are columns of the rows, and
     its folder is `<name>@<key>=<value>,...`. ProblemError names a variant no machine can take."""
     tasks = []
@@ -80,6 +80,6 @@ def tasks_for(named: list[tuple[str, Problem]], vary: Vary = (), method: str | N
             machine = machine_variant(problem.machine, list(assignments), "--vary")
             label = variant_label(assignments)
             extra = (labels or {}).get(name, ())
-            tasks.append(Task(f"{name}@{label}" if label else name, replace(problem, machine=machine), method,
+            tasks.append(Job(f"{name}@{label}" if label else name, replace(problem, machine=machine), method,
                               (*extra, *((k, v) for k, v in assignments))))
     return tasks

@@ -21,7 +21,7 @@ from ..output.files import write_atomic
 from .engine import Row, default_workers, run_tasks
 from .envelope import EnvelopeSpec, envelope_tasks
 from .inputs import Vary, expand, load_all, tasks_for
-from .tasks import Task
+from .tasks import Job
 
 DEFAULT_TIME_LIMIT_S = 300.0
 
@@ -34,7 +34,7 @@ def with_time_limit(problem: Problem, seconds: float | None) -> Problem:
     return problem.with_settings(time_limit_s=seconds if own is None else min(own, seconds))
 
 
-def run_study(tasks: Sequence[Task], out: str | Path, meta: dict[str, object], vary_keys: Sequence[str] = (),
+def run_study(tasks: Sequence[Job], out: str | Path, meta: dict[str, object], vary_keys: Sequence[str] = (),
               workers: int | None = None, scheduler: str | None = None, show_progress: bool = False,
               on_row: Callable[[Row], None] | None = None, base: dict[str, float] | None = None) -> list[Row]:
     """Run the tasks (skipping those finished in out before), write out/batch.csv, batch.json and

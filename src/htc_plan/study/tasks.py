@@ -12,7 +12,9 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from ..checks.outcome import Outcome
 from ..model.problem import Problem
+from ..output.verdict import verdict_word
 
 TRACKED_G = 0.05  # g: a plan within this of its demand is not "stopped" by a binding limit (the reports' threshold)
 RETRIED = ("error", "timed out")  # a re-run plans these again: the machine may have been busy or broken
@@ -22,7 +24,7 @@ ERROR_COLUMNS = {"gx": "max_error_gx_g", "gy": "max_error_gy_g", "gz": "max_erro
 
 
 @dataclass(frozen=True)
-class Task:
+class Job:
     """A named problem to plan; `labels` are extra columns of its row (e.g. the envelope's level
     and onset, or the machine variant), `method` None means the problem's own."""
 
@@ -34,7 +36,7 @@ class Task:
     @property
     def key(self) -> str:
         """A hash of everything the plan depends on: a finished task with the same key is reused."""
-        from .. import __version__  # a new release plans again
+        from ..version import __version__  # a new release plans again
 
         blob = json.dumps([asdict(self.problem), self.method, list(self.labels), __version__], sort_keys=True,
                           default=_plain)
@@ -46,7 +48,7 @@ def _plain(x: object) -> object:
     return x.tolist() if hasattr(x, "tolist") else str(x)
 
 
-def finished_row(task: Task, folder: Path) -> dict[str, object] | None:
+def finished_row(task: Job, folder: Path) -> dict[str, object] | None:
     """The row of an earlier run of the same task in folder, or None."""
     try:
         row = json.loads((folder / ROW_FILE).read_text(encoding="utf-8"))
@@ -66,20 +68,20 @@ def _worker() -> str:
         return "local"
 
 
-def run_task(task: Task, folder: str) -> dict[str, object]:
+def run_task(task: Job, folder: str) -> dict[str, object]:
     """Plan task.problem, write its outputs (plan.csv, summary.json) in folder, return its row."""
-    from .. import judge, plan, write_outputs
-    from ..output.files import jsonable, write_atomic
+    from ..output.files import jsonable, write_atomic, write_outputs
+    from ..planning import solve
 
     out = Path(folder)
     start = time.perf_counter()
     row: dict[str, object] = {"name": task.name, "source": task.problem.source, **dict(task.labels)}
     try:
         out.mkdir(parents=True, exist_ok=True)
-        result = judge(plan(task.problem, task.method), task.problem)
-        elapsed = time.perf_counter() - start
-        write_outputs(out, task.problem, result, elapsed)
-        row |= _outcome_columns(result)
+        result = solve(task.problem, task.method)
+        write_outputs(out, result.plan, result.summary(run_time_s=time.perf_counter() - start),
+                      True, task.problem.machine)
+        row |= _outcome_columns(result.outcome)
     except Exception as exc:  # noqa: BLE001 - a study never ends for one task: the row says why
         from ..planners.base import fault_text
 
@@ -93,29 +95,13 @@ def run_task(task: Task, folder: str) -> dict[str, object]:
     return row
 
 
-def _outcome_columns(result) -> dict[str, object]:  # noqa: ANN001
+def _outcome_columns(result: Outcome) -> dict[str, object]:
     """A judged plan's columns: verdict, exit code, reason, the largest error per axis and limits."""
     v = result.verification
-    if result.success:
-        verdict, reason = "ok", "every limit kept"
-    elif v.violated:  # the plan itself breaks a limit: worse than a demand it cannot follow
-        verdict, reason = "violated", "breaks " + ", ".join(c.name for c in v.violated)
-    elif result.findings:
-        verdict = "infeasible"
-        worst: dict[tuple[str, str], object] = {}
-        for f in result.findings:  # the worst of each kind on each axis
-            key = (f.axis, f.kind)
-            if key not in worst or abs(f.worst) > abs(worst[key].worst):
-                worst[key] = f
-        reason = "; ".join(f"{f.axis} {f.kind}: {f.worst:.3g} {f.unit} (limit {f.limit:.3g} {f.unit})"
-                           for f in worst.values())
-    else:
-        status = str(result.plan.solver.status)
-        verdict = "timed out" if "WallTime" in status or "time" in status.lower() else "solver failed"
-        reason = f"solver: {status}"
+    verdict, reason = verdict_word(result)
     errors = {e.axis: e.max for e in v.tracking}
     return {
-        "method": result.plan.method,
+        "method": str(result.plan.method),
         "verdict": verdict,
         "exit_code": result.code,
         "reason": reason,
@@ -127,7 +113,7 @@ def _outcome_columns(result) -> dict[str, object]:  # noqa: ANN001
     }
 
 
-def stopped_by(result) -> str:  # noqa: ANN001
+def stopped_by(result: Outcome) -> str:
     """What keeps the plan from the demand: the first finding of the demand check (an infeasible
     demand), else the first violated limit, else the binding limit nearest the largest G error,
     else "" (the plan tracks within its limits, or its largest error is under TRACKED_G)."""

@@ -1,4 +1,5 @@
-"""How a solve ended, one type for the banded method and the IPOPT and fatrop adapters."""
+"""How a planner ended: one type for the marching planners, the banded method and the IPOPT and
+fatrop adapters."""
 
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ class SolverStatus(StrEnum):
     REGULARISATION_FAILED = "Regularisation_Failed"
     WARM_START_KEPT = "warm start kept"
     OTHER = "Error_In_Solver"
+    DONE = "done"  # a marching planner (analytic, limited) went through every sample
+    PLANNER_ERROR = "planner error"  # the planner raised: there is no plan (planners.base.failed)
 
     @property
     def converged(self) -> bool:

@@ -4,8 +4,8 @@
 import numpy as np
 from test_ipm import ST, bounds, functions
 
+from htc_plan.model.status import SolverStatus
 from htc_plan.optimal import ipm
-from htc_plan.optimal.status import SolverStatus
 
 
 def test_a_passed_deadline_is_a_time_limit():
