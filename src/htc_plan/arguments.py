@@ -82,5 +82,12 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
     _add_planner_options(rp)
     study_cli.add_parsers(sub, methods())
+    sv = sub.add_parser("serve", help="the live profile designer in the browser (and its HTTP API)")
+    sv.add_argument("folder", nargs="?", type=Path,
+                    help="where problems are opened and saved (default: ./problems if there is one, else .)")
+    sv.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1; any other "
+                    "needs the token printed at start)")
+    sv.add_argument("--port", type=int, default=8765, help="port (default 8765)")
+    sv.add_argument("--open", action="store_true", help="open the page in the browser")
     _add_sensitivity_option(rp)
     return p

@@ -70,6 +70,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_report(args)
         if args.verb == "verify":
             return cmd_verify(args)
+        if args.verb == "serve":
+            from .serve.server import serve
+
+            return serve(args.folder, args.host, args.port, args.open, _print)
         if args.verb == "batch":
             return study_cli.cmd_batch(args, _print)
         if args.verb == "envelope":

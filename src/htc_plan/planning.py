@@ -28,7 +28,7 @@ from .model.plan import Attempt, Handover, Plan, SolverReport
 from .model.problem import Method, Problem
 from .output.report import Reading, compare_row, reading, summary
 from .output.verdict import plan_verdict
-from .planners.base import Hooks, Planned, Planner, failed
+from .planners.base import Cancelled, Hooks, Planned, Planner, failed
 
 if TYPE_CHECKING:
     from .optimal.planner import Solved
@@ -129,7 +129,7 @@ def solve(problem: Problem, method: Method | str | None = None, hooks: Hooks | N
             planned: Planned = solve_optimal(problem, hooks, warm_start)
         else:
             planned = planner(chosen)(problem, hooks)
-    except ProblemError:
+    except (ProblemError, Cancelled):
         raise
     except Exception as exc:  # noqa: BLE001 - a planner's fault is a result with its reason, never a traceback
         planned = failed(problem, chosen, exc)

@@ -73,16 +73,18 @@ class Problem:
         return replace(self, settings=replace(self.settings, **checked)) if checked else self
 
 
-def load_problem(path: str | Path) -> Problem:
-    """Load a problem `.toml`, or a demand `.csv` (then HTC-07 at 200 Hz); raise ProblemError."""
+def load_problem(path: str | Path, text: str | None = None) -> Problem:
+    """Load a problem `.toml`, or a demand `.csv` (then HTC-07 at 200 Hz); raise ProblemError.
+    text: a problem TOML's contents, read as if it were the file at path (its machine and demand
+    files found beside path)."""
     path = Path(path)
-    if path.suffix.lower() == ".csv":
+    if path.suffix.lower() == ".csv" and text is None:
         demand = read_demand_csv(path)
         return Problem(path.stem, default_machine(), demand, source=str(path))
     if path.suffix.lower() != ".toml":
         raise ProblemError(str(path), "", path.suffix, "must be a problem .toml or a demand .csv")
     file = str(path)
-    top = Table(file, read_toml(path))
+    top = Table(file, read_toml(path, text))
     top.check_keys(["name", "description", "machine", "rate_hz", "demand", "planner", "vestibular"])
     name = top.string("name", path.stem)
     top.string("description", "")

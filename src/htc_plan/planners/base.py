@@ -16,6 +16,11 @@ from ..model.problem import Method, Problem
 from ..model.status import SolverStatus
 
 
+class Cancelled(Exception):
+    """Raised from a hook to abandon a plan (a newer edit replaced it): planning.solve lets it
+    through, as it does a ProblemError, instead of making it a failed plan."""
+
+
 @dataclass(frozen=True)
 class Hooks:
     """What a planner may tell its caller while it works (progress and log lines only); every

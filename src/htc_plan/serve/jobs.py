@@ -1,0 +1,79 @@
+"""Planning for many browsers at once: each client's newest edit is planned, an older one still
+solving is abandoned at the solver's next iteration, and finished results are kept a while for
+their files (plan.csv, summary.json, report.html)."""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+from ..model.problem import Problem
+from ..planners.base import Cancelled, Hooks
+from ..planning import Result, solve
+
+KEPT = 64  # results kept for their files (the oldest dropped first)
+
+
+@dataclass
+class Counts:
+    """What the planner did since the start: plans finished, abandoned (superseded), failed."""
+
+    planned: int = 0
+    cancelled: int = 0
+    iterations_after_cancel: int = 0  # iterations run by a solve whose edit was already replaced
+    failed: int = 0
+
+
+@dataclass
+class Jobs:
+    """workers: solves at once (the rest wait their turn)."""
+
+    workers: int = 2
+    counts: Counts = field(default_factory=Counts)
+
+    def __post_init__(self) -> None:
+        self._lock = threading.Lock()
+        self._latest: dict[str, int] = {}
+        self._turns = threading.Semaphore(self.workers)
+        self._kept: OrderedDict[str, Result] = OrderedDict()
+
+    def plan(self, client: str | None, problem: Problem, method: str | None = None) -> tuple[str, Result]:
+        """Plan problem for client (None: a caller of its own, never superseded); raises Cancelled
+        when the client sent a newer edit before this one finished. Returns (plan id, result)."""
+        client = client or uuid.uuid4().hex
+        with self._lock:
+            mine = self._latest.get(client, 0) + 1
+            self._latest[client] = mine
+        stale = lambda: self._latest.get(client) != mine  # noqa: E731
+
+        def on_iteration(k: int, objective: float) -> None:
+            if stale():
+                with self._lock:
+                    self.counts.iterations_after_cancel += 1
+                raise Cancelled(f"edit {mine} of {client} was replaced")
+
+        try:
+            with self._turns:
+                if stale():
+                    raise Cancelled(f"edit {mine} of {client} was replaced while waiting")
+                result = solve(problem, method, Hooks(on_iteration=on_iteration))
+            if stale():
+                raise Cancelled(f"edit {mine} of {client} was replaced")
+        except Cancelled:
+            with self._lock:
+                self.counts.cancelled += 1
+            raise
+        plan_id = uuid.uuid4().hex[:16]
+        with self._lock:
+            self.counts.planned += 1
+            self.counts.failed += not result.success and result.solver is not None and not result.solver.success
+            self._kept[plan_id] = result
+            while len(self._kept) > KEPT:
+                self._kept.popitem(last=False)
+        return plan_id, result
+
+    def result(self, plan_id: str) -> Result | None:
+        with self._lock:
+            return self._kept.get(plan_id)

@@ -1,0 +1,52 @@
+"""`htc-plan serve`: the designer's application on uvicorn, until Ctrl-C."""
+
+from __future__ import annotations
+
+import secrets
+import sys
+import threading
+import webbrowser
+from pathlib import Path
+
+from .app import LOCAL, create_app
+from .folder import Folder
+
+
+def warm_up(folder: Folder) -> None:
+    """Plan a small problem once, so that the first edit does not pay for the solver's set-up."""
+    from ..model.problem import load_problem
+    from ..planning import solve
+
+    text = ('name = "warm-up"\n[demand]\nstart_g = [0.0, 0.0, 1.4]\n[[demand.gz]]\nlevel_g = 2.0\n'
+            'onset_g_per_s = 1.0\nhold_s = 1.0\n')
+    try:
+        solve(load_problem(folder.root / "warm-up.toml", text))
+    except Exception:  # noqa: BLE001 - a warm-up that fails costs the first edit its time, nothing more
+        pass
+
+
+def serve(folder: str | Path | None, host: str = "127.0.0.1", port: int = 8765, open_page: bool = False,
+          printer=print) -> int:  # noqa: ANN001
+    """Serve folder at host:port; a host other than localhost gets a token. Returns the exit code."""
+    import uvicorn
+
+    where = Folder.of(folder)
+    token = None if host in LOCAL else secrets.token_urlsafe(18)
+    app = create_app(where, host, token)
+    shown = f"[{host}]" if ":" in host else host
+    url = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
+    printer(f"htc-plan serve: {where.root}\n  open {url}\n  the HTTP API: http://{shown}:{port}/docs\n"
+            "  Ctrl-C stops it")
+    threading.Thread(target=warm_up, args=(where,), daemon=True).start()
+    if open_page:
+        threading.Timer(1.0, webbrowser.open, args=(url,)).start()
+    config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False)
+    server = uvicorn.Server(config)
+    try:
+        server.run()
+    except KeyboardInterrupt:
+        pass
+    if not server.started:
+        print(f"htc-plan: could not serve on {host}:{port} (is the port in use?)", file=sys.stderr)
+        return 2
+    return 0
