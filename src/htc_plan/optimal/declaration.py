@@ -16,14 +16,15 @@ between); the jerks are the controls and carry the drive's jerk limits.
 The shooting form (`shooting`, for IPOPT and fatrop) and the spline form (`spline`, for the banded
 interior-point method) both call `stage` with the interval's end states and control in their own
 coordinates, and both take their bounds from `bounds`: neither writes a term or a limit of its own.
-The machine, grid step and objective terms enter as data (`Data`), so compiled code serves every
-problem. The demand is tracked at its cabin point; the machine's limits hold at the gimbal centre.
+The machine, grid step and objective terms enter as data (`vectors.Data`, one vector), so compiled
+code serves every problem. The demand is tracked at its cabin point; the machine's limits hold at
+the gimbal centre. States, controls and data are read by name (`vectors`), never by position.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -32,10 +33,8 @@ import numpy as np
 
 from ..model.kinematics import body_g, cabin_g, cabin_g_rate, cabin_rate, cross_coupled
 from ..model.machine import AXES, Machine
+from .vectors import NDATA, NPAR, NU, NX, Controls, Data, Element, Reference, State, Vector
 
-NX, NU = 8, 3  # states and controls of one interval
-NPAR = 9  # stage parameters: G_ref at the start, the midpoint and the end of the interval
-ARM, ROLL, PITCH = (0, 1), (2, 3, 4), (5, 6, 7)  # state columns of each joint's chain
 MARGIN = 1 - 1e-6  # bounds shrunk by this: keeps the solver's tolerance and round-off inside
 TRACK_RATE = 2.0  # rad/s, the scale of roll and pitch rates (no machine limit; a typical magnitude)
 
@@ -54,57 +53,6 @@ class Terms:
     cone_deg: float = 0.0  # a misalignment of G within this cone costs nothing (|G| still tracked)
 
 
-@dataclass(frozen=True)
-class Data:
-    """The numbers of one problem that the stage terms use, as named parts of one vector
-    (casadi symbols when the stage functions are built, floats when packed from a Machine)."""
-
-    h: Any  # control interval (s)
-    weights: Any  # (3,) weights of the squared G error per axis
-    reg: Any  # regularisation ρ of the controls
-    arm_length_m: Any
-    gravity_m_per_s2: Any
-    onset: Any  # (3,) onset limits (g/s)
-    g_low: Any  # (3,) G ranges (g)
-    g_high: Any
-    arm_speed: Any  # rad/s (inf: no limit)
-    arm_acceleration: Any  # rad/s²
-    roll_acceleration: Any
-    pitch_acceleration: Any
-    arm_jerk: Any  # rad/s³ (inf: no limit)
-    roll_jerk: Any
-    pitch_jerk: Any
-    roll_range: Any  # (2,) rad (±inf: no limit)
-    pitch_range: Any
-    x_scale: Any  # (8,) physical state = scale × scaled state
-    u_scale: Any  # (3,)
-    point: Any  # (3,) the cabin point the demand is for (m)
-    rate_weight: Any
-    coupled_weight: Any
-    cone_chord2: Any  # 2·(1 − cos cone): the squared chord of the cone's half-angle
-    max_rate: Any  # rad/s (inf: no limit)
-    max_coupled: Any  # rad/s²
-
-
-SIZES = {"weights": 3, "onset": 3, "g_low": 3, "g_high": 3, "roll_range": 2, "pitch_range": 2,
-         "x_scale": NX, "u_scale": NU, "point": 3}
-NDATA = sum(SIZES.get(f.name, 1) for f in fields(Data))
-
-
-def unpack(k: Any) -> Data:
-    """Data whose parts are slices of the vector k (casadi or numpy)."""
-    parts, i = {}, 0
-    for f in fields(Data):
-        n = SIZES.get(f.name, 1)
-        parts[f.name] = k[i] if f.name not in SIZES else k[i:i + n]
-        i += n
-    return Data(**parts)
-
-
-def pack(d: Data) -> np.ndarray:
-    return np.concatenate([np.atleast_1d(np.asarray(getattr(d, f.name), dtype=float)) for f in fields(Data)])
-
-
 def jerk_bound(m: Machine) -> float:
     """A numerical safeguard on the arm's jerk (rad/s³) where the machine sets none: ten times the
     jerk whose tangential load alone would change G at the fastest onset limit."""
@@ -117,14 +65,17 @@ def _jerk_scale(j: Any, fallback: float) -> float:
 
 
 def state_scale(m: Machine) -> np.ndarray:
-    acc = [max(j.max_acceleration, 1e-3) for j in m.joints]
-    return np.array([m.arm.max_speed or 4.0, acc[0], 1.0, TRACK_RATE, acc[1], 1.0, TRACK_RATE, acc[2]])
+    """Physical state = scale × scaled state (NX,): a typical magnitude of each."""
+    arm, roll, pitch = (max(j.max_acceleration, 1e-3) for j in m.joints)
+    return State.pack(psi_d=m.arm.max_speed or 4.0, psi_dd=arm, phi=1.0, phi_d=TRACK_RATE, phi_dd=roll,
+                      theta=1.0, theta_d=TRACK_RATE, theta_dd=pitch)
 
 
 def control_scale(m: Machine) -> np.ndarray:
-    acc = [max(j.max_acceleration, 1e-3) for j in m.joints]
-    return np.array([_jerk_scale(m.arm, jerk_bound(m)), _jerk_scale(m.roll, 20.0 * acc[1]),
-                     _jerk_scale(m.pitch, 20.0 * acc[2])])
+    """Physical jerks = scale × scaled controls (NU,): the jerk limits, or a fallback where none."""
+    _, roll, pitch = (max(j.max_acceleration, 1e-3) for j in m.joints)
+    return Controls.pack(psi_ddd=_jerk_scale(m.arm, jerk_bound(m)), phi_ddd=_jerk_scale(m.roll, 20.0 * roll),
+                         theta_ddd=_jerk_scale(m.pitch, 20.0 * pitch))
 
 
 def _range(j: Any) -> tuple[float, float]:
@@ -133,7 +84,7 @@ def _range(j: Any) -> tuple[float, float]:
 
 def data(m: Machine, h: float, terms: Terms) -> np.ndarray:
     """The data vector of a machine, grid step (s) and objective terms."""
-    return pack(Data(
+    return Data.pack(
         h=h, weights=terms.weights, reg=terms.regularisation, arm_length_m=m.arm_length_m,
         gravity_m_per_s2=m.gravity_m_per_s2,
         onset=[a.max_onset for a in m.axes], g_low=[a.min_g for a in m.axes], g_high=[a.max_g for a in m.axes],
@@ -145,7 +96,7 @@ def data(m: Machine, h: float, terms: Terms) -> np.ndarray:
         point=terms.point_m, rate_weight=terms.rate_weight, coupled_weight=terms.coupled_weight,
         cone_chord2=2 * (1 - np.cos(np.radians(terms.cone_deg))),
         max_rate=m.cabin.max_rate if m.cabin.max_rate is not None else np.inf,
-        max_coupled=m.cabin.max_coupled if m.cabin.max_coupled is not None else np.inf))
+        max_coupled=m.cabin.max_coupled if m.cabin.max_coupled is not None else np.inf)
 
 
 @dataclass(frozen=True)
@@ -153,10 +104,10 @@ class Row:
     """One limit row: low <= expr <= high, all divided by scale inside the solver."""
 
     name: str
-    expr: Any
-    low: Any
-    high: Any
-    scale: Any = 1.0
+    expr: Element
+    low: Element
+    high: Element
+    scale: Element = 1.0
 
 
 @dataclass(frozen=True)
@@ -171,27 +122,29 @@ class Stage:
         return sum(self.costs.values())
 
 
-def integrate(x: Any, u: Any, h: Any) -> list[Any]:
-    """The state after h seconds of constant jerks u from x, exactly (numpy or casadi): the arm's
-    speed and acceleration, roll's and pitch's angle, rate and acceleration."""
-    v, a = x[0], x[1]
-    out = [v + h * a + h * h / 2 * u[0], a + h * u[0]]
-    for i, (p, r, acc) in ((1, ROLL), (2, PITCH)):
-        out += [x[p] + h * x[r] + h * h / 2 * x[acc] + h**3 / 6 * u[i],
-                x[r] + h * x[acc] + h * h / 2 * u[i], x[acc] + h * u[i]]
-    return out
+def integrate(x: Vector, u: Vector, h: Element) -> list[Element]:
+    """The state after h seconds of constant jerks u from x, exactly (numpy or casadi), in the
+    state's order: the arm's speed and acceleration, roll's and pitch's angle, rate and acceleration."""
+    s, j = State.of(x), Controls.of(u)
+
+    def chain(angle: Element, rate: Element, acc: Element, jerk: Element) -> list[Element]:
+        return [angle + h * rate + h * h / 2 * acc + h**3 / 6 * jerk, rate + h * acc + h * h / 2 * jerk,
+                acc + h * jerk]
+
+    return [s.psi_d + h * s.psi_dd + h * h / 2 * j.psi_ddd, s.psi_dd + h * j.psi_ddd,
+            *chain(*s.roll, j.phi_ddd), *chain(*s.pitch, j.theta_ddd)]
 
 
-def cabin_g_of(x: Any, c: Data) -> Any:
+def cabin_g_of(x: Vector, c: Data) -> Vector:
     """Eq 5.3 at state x: (Gx, Gy, Gz) at the gimbal centre, in g (where the machine's limits hold)."""
-    return ca.vertcat(*cabin_g(x[0], x[1], x[2], x[5], c.arm_length_m, c.gravity_m_per_s2))
+    s = State.of(x)
+    return ca.vertcat(*cabin_g(s.psi_d, s.psi_dd, s.phi, s.theta, c.arm_length_m, c.gravity_m_per_s2))
 
 
-def point_g_of(x: Any, c: Data) -> Any:
+def point_g_of(x: Vector, c: Data) -> Vector:
     """G at the demand's cabin point at state x (g): eq 5.3 plus the rigid-body terms of the offset."""
-    r = (c.point[0], c.point[1], c.point[2])
-    return ca.vertcat(*body_g(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], r, c.arm_length_m,
-                              c.gravity_m_per_s2))
+    s, r = State.of(x), (c.point[0], c.point[1], c.point[2])
+    return ca.vertcat(*body_g(s.psi_d, s.psi_dd, *s.roll, *s.pitch, r, c.arm_length_m, c.gravity_m_per_s2))
 
 
 CONE_SOFTNESS = 0.1  # the cone's edge is smoothed over this share of its own measure v
@@ -213,15 +166,18 @@ def tracking_error(g: Any, ref: Any, c: Data) -> Any:
     return ca.sum1(c.weights) / 3 * ((ng - nr) ** 2 + (excess + ca.sqrt(excess**2 + eps**2 + 1e-16)) / 2)
 
 
-def motion_of(x: Any) -> tuple[Any, Any]:
+def motion_of(x: Vector) -> tuple[Vector, Vector]:
     """The cabin's angular rate ω and the cross-coupled part of its angular acceleration at x."""
-    omega = ca.vertcat(*cabin_rate(x[0], x[2], x[3], x[5], x[6]))
-    return omega, ca.vertcat(*cross_coupled(x[0], x[2], x[3], x[5], x[6]))
+    s = State.of(x)
+    rates = (s.psi_d, s.phi, s.phi_d, s.theta, s.theta_d)
+    return ca.vertcat(*cabin_rate(*rates)), ca.vertcat(*cross_coupled(*rates))
 
 
-def onset_of(x: Any, u: Any, c: Data) -> tuple[Any, Any, Any]:
+def onset_of(x: Vector, u: Vector, c: Data) -> tuple[Element, Element, Element]:
     """The onset rates (g/s) at state x under jerks u."""
-    return cabin_g_rate(x[0], x[1], u[0], x[2], x[3], x[5], x[6], c.arm_length_m, c.gravity_m_per_s2)
+    s = State.of(x)
+    return cabin_g_rate(s.psi_d, s.psi_dd, Controls.of(u).psi_ddd, s.phi, s.phi_d, s.theta, s.theta_d,
+                        c.arm_length_m, c.gravity_m_per_s2)
 
 
 @dataclass(frozen=True)
@@ -244,13 +200,14 @@ def features(m: Machine, terms: Terms) -> Features:
                     any(terms.point_m))
 
 
-def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data, f: Features = DEFAULT_FEATURES) -> Stage:
+def stage(x0: Vector, u: Vector, x1: Vector, p: Vector, c: Data, f: Features = DEFAULT_FEATURES) -> Stage:
     """The interval's cost terms and limit rows from its start and end states and its jerks
     (physical units), its parameters p (NPAR: G_ref at start, midpoint, end) and the data c."""
     xm = ca.vertcat(*integrate(x0, u, c.h / 2))  # the state at the interval's midpoint, exactly
+    demand = Reference.of(p)
 
     def simpson(term: Any) -> Any:  # the interval's time integral of term(state, G_ref), Simpson's rule
-        return c.h / 6 * (term(x0, p[0:3]) + 4 * term(xm, p[3:6]) + term(x1, p[6:9]))
+        return c.h / 6 * (term(x0, demand.start) + 4 * term(xm, demand.mid) + term(x1, demand.end))
 
     def error(x: Any, ref: Any) -> Any:
         g = point_g_of(x, c) if f.offset else cabin_g_of(x, c)
@@ -268,19 +225,20 @@ def stage(x0: Any, u: Any, x1: Any, p: Any, c: Data, f: Features = DEFAULT_FEATU
         costs["head rate"] = c.rate_weight * simpson(lambda x, ref: ca.sumsqr(motion_at(x)[0]))
         costs["cross-coupling"] = c.coupled_weight * simpson(lambda x, ref: ca.sumsqr(motion_at(x)[1]))
     onsets = [onset_of(x, u, c) for x in (x0, xm, x1)]
+    e, j, xs, us = State.of(x1), Controls.of(u), State.of(c.x_scale), Controls.of(c.u_scale)  # at the end
     rows = (
         *(Row(f"{a}.onset", rate[i], -c.onset[i], c.onset[i], c.onset[i])
           for rate in onsets for i, a in enumerate(AXES)),  # at the start, midpoint and end
         *(Row(f"{a}.range", g1[i], c.g_low[i], c.g_high[i]) for i, a in enumerate(AXES)),
-        Row("arm.speed", x1[0], -c.arm_speed, c.arm_speed, c.x_scale[0]),
-        Row("arm.acceleration", x1[1], -c.arm_acceleration, c.arm_acceleration, c.x_scale[1]),
-        Row("roll.angle", x1[2], c.roll_range[0], c.roll_range[1]),
-        Row("roll.acceleration", x1[4], -c.roll_acceleration, c.roll_acceleration, c.x_scale[4]),
-        Row("pitch.angle", x1[5], c.pitch_range[0], c.pitch_range[1]),
-        Row("pitch.acceleration", x1[7], -c.pitch_acceleration, c.pitch_acceleration, c.x_scale[7]),
-        Row("arm.jerk", u[0], -c.arm_jerk, c.arm_jerk, c.u_scale[0]),
-        Row("roll.jerk", u[1], -c.roll_jerk, c.roll_jerk, c.u_scale[1]),
-        Row("pitch.jerk", u[2], -c.pitch_jerk, c.pitch_jerk, c.u_scale[2]),
+        Row("arm.speed", e.psi_d, -c.arm_speed, c.arm_speed, xs.psi_d),
+        Row("arm.acceleration", e.psi_dd, -c.arm_acceleration, c.arm_acceleration, xs.psi_dd),
+        Row("roll.angle", e.phi, c.roll_range[0], c.roll_range[1]),
+        Row("roll.acceleration", e.phi_dd, -c.roll_acceleration, c.roll_acceleration, xs.phi_dd),
+        Row("pitch.angle", e.theta, c.pitch_range[0], c.pitch_range[1]),
+        Row("pitch.acceleration", e.theta_dd, -c.pitch_acceleration, c.pitch_acceleration, xs.theta_dd),
+        Row("arm.jerk", j.psi_ddd, -c.arm_jerk, c.arm_jerk, us.psi_ddd),
+        Row("roll.jerk", j.phi_ddd, -c.roll_jerk, c.roll_jerk, us.phi_ddd),
+        Row("pitch.jerk", j.theta_ddd, -c.pitch_jerk, c.pitch_jerk, us.theta_ddd),
     )
     if f.cabin_limits:  # |ω|² <= limit², at the midpoint and the end
         ends = [motion_at(x) for x in (xm, x1)]
@@ -320,7 +278,7 @@ def declared(f: Features = DEFAULT_FEATURES) -> Declared:
 def _declared(f: Features) -> Declared:
     k = ca.SX.sym("k", NDATA)
     x0, x1, u, p = ca.SX.sym("x0", NX), ca.SX.sym("x1", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NPAR)
-    s = stage(x0, u, x1, p, unpack(k), f)
+    s = stage(x0, u, x1, p, Data.of(k), f)
     return Declared(
         tuple(r.name for r in s.rows), tuple(s.costs),
         ca.Function("bounds", [k], [ca.vertcat(*(r.low / r.scale for r in s.rows)),

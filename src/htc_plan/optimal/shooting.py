@@ -13,7 +13,8 @@ import numpy as np
 
 from ..model.machine import Machine
 from .assembly import WindowNLP, window_nlp
-from .declaration import NPAR, NU, NX, Terms, data, features, integrate, scaled_rows, stage, unpack
+from .declaration import Terms, data, features, integrate, scaled_rows, stage
+from .vectors import NPAR, NU, NX, Data
 
 STRIDE = NX + NU  # variables per stage
 NZ = 2 * NX + NU  # variables one stage sees
@@ -22,7 +23,7 @@ NZ = 2 * NX + NU  # variables one stage sees
 def stage_function(m: Machine, h: float, terms: Terms) -> ca.Function:
     """stage(z, p) -> (cost, [gap, rows]) with z = [x_k, u_k, x_k+1] scaled, p the stage's NPAR:
     the gap's NX constraints, then the declared rows."""
-    c = unpack(ca.DM(data(m, h, terms)))
+    c = Data.of(ca.DM(data(m, h, terms)))
     z, p = ca.SX.sym("z", NZ), ca.SX.sym("p", NPAR)
     x, u = z[:NX] * c.x_scale, z[NX:STRIDE] * c.u_scale
     x1 = ca.vertcat(*integrate(x, u, c.h))

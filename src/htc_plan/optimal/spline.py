@@ -28,24 +28,9 @@ import numpy as np
 from ..model.machine import Machine
 from .buffered import Buffered
 from .compiled import compiled_as
-from .declaration import (
-    DEFAULT_FEATURES,
-    NDATA,
-    NPAR,
-    NX,
-    PITCH,
-    ROLL,
-    Features,
-    Terms,
-    data,
-    features,
-    limits,
-    scaled_rows,
-    stage,
-    state_scale,
-    unpack,
-)
+from .declaration import DEFAULT_FEATURES, Features, Terms, data, features, limits, scaled_rows, stage, state_scale
 from .ipm import Structure
+from .vectors import NDATA, NPAR, Controls, Data, State
 
 NB = 3  # coefficients per knot: arm speed, roll, pitch
 KNOTS = 4  # knots one interval sees
@@ -55,7 +40,8 @@ STRUCTURE = Structure(block=NB, window=WINDOW, fixed=3 * NB)  # the initial stat
 
 def coefficient_scale(m: Machine) -> np.ndarray:
     """Physical coefficient = scale × variable, per joint (rad/s, rad, rad)."""
-    return state_scale(m)[[0, 2, 5]]
+    s = State.of(state_scale(m))
+    return np.array([s.psi_d, s.phi, s.theta])
 
 
 def _cubic(c0: ca.SX, c1: ca.SX, c2: ca.SX, h: ca.SX) -> list[ca.SX]:
@@ -109,8 +95,9 @@ def compiled_stage(f: Features) -> tuple[ca.Function, ca.Function]:
 
 def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX, f: Features) -> tuple[ca.SX, ca.SX]:
     """The declared cost and scaled limit rows of one interval from its 9 scaled coefficients."""
-    c = unpack(k)
-    cs = ca.vertcat(c.x_scale[0], c.x_scale[2], c.x_scale[5])
+    c = Data.of(k)
+    xs = State.of(c.x_scale)
+    cs = ca.vertcat(xs.psi_d, xs.phi, xs.theta)
     x0, x1, u = _window_states(z * ca.repmat(cs, KNOTS, 1), c.h)
     s = stage(x0, u, x1, p, c, f)
     return s.cost, scaled_rows(s)
@@ -146,9 +133,8 @@ def stage_function(m: Machine, h: float, terms: Terms) -> ca.Function:
     return ca.Function("spline_stage", [z, p], [cost, rows])
 
 
-def _cubic_triple(x: np.ndarray, h: float) -> np.ndarray:
-    """The three cubic B-spline coefficients around a knot with value, rate, acceleration x (…, 3)."""
-    v, r, a = x[..., 0], x[..., 1], x[..., 2]
+def _cubic_triple(v: np.ndarray | float, r: np.ndarray | float, a: np.ndarray | float, h: float) -> np.ndarray:
+    """The three cubic B-spline coefficients (…, 3) around a knot with value v, rate r, acceleration a."""
     c1 = v - a * h * h / 6
     return np.stack([c1 - r * h + a * h * h / 2, c1, c1 + r * h + a * h * h / 2], axis=-1)
 
@@ -158,14 +144,13 @@ def coefficients_from_states(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     trajectories of piecewise-constant jerks. The arm's a_0, a_1 exactly from x_0, each later
     a_k+1 the mean of what nodes k and k+1 imply (speed ± acceleration·h/2); roll's and pitch's
     c_0 … c_2 from x_0 and each later c_k+2 from node k."""
-    n = len(x) - 1
+    n, s = len(x) - 1, State.of(x)
     c = np.empty((n + 3, NB))
-    v, r = x[:, 0], x[:, 1]
-    ahead, behind = v + r * h / 2, v - r * h / 2
+    ahead, behind = s.psi_d + s.psi_dd * h / 2, s.psi_d - s.psi_dd * h / 2
     arm = np.concatenate([[behind[0], ahead[0]], (ahead[1:-1] + behind[2:]) / 2, [ahead[-1]]])
     c[1:, 0], c[0, 0] = arm, arm[0]
-    for col, chain in ((1, ROLL), (2, PITCH)):
-        t = _cubic_triple(x[:, list(chain)], h)
+    for col, chain in ((1, s.roll), (2, s.pitch)):
+        t = _cubic_triple(*chain, h)
         c[:3, col] = t[0]
         c[3:, col] = t[1:, 2]
     return c / coefficient_scale(m)
@@ -174,17 +159,18 @@ def coefficients_from_states(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
 def states_and_inputs(m: Machine, c: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Node states (N+1, 8) and jerks (N, 3) in SI units from scaled coefficients (N+3, 3)."""
     cc = c * coefficient_scale(m)
-    arm = cc[1:, 0]
-    x = np.empty((len(cc) - 2, NX))
-    u = np.empty((len(cc) - 3, 3))
-    x[:, 0], x[:, 1] = (arm[:-1] + arm[1:]) / 2, (arm[1:] - arm[:-1]) / h
-    u[:, 0] = (arm[:-2] - 2 * arm[1:-1] + arm[2:]) / h**2
-    for col, (p, r, a) in ((1, ROLL), (2, PITCH)):
-        k = cc[:, col]
-        x[:, p] = (k[:-2] + 4 * k[1:-1] + k[2:]) / 6
-        x[:, r] = (k[2:] - k[:-2]) / (2 * h)
-        x[:, a] = (k[:-2] - 2 * k[1:-1] + k[2:]) / h**2
-        u[:, col] = (k[3:] - 3 * k[2:-1] + 3 * k[1:-2] - k[:-3]) / h**3
+    arm, roll, pitch = cc[1:, 0], cc[:, 1], cc[:, 2]
+
+    def cubic(k: np.ndarray) -> list[np.ndarray]:  # value, rate and acceleration at each knot
+        return [(k[:-2] + 4 * k[1:-1] + k[2:]) / 6, (k[2:] - k[:-2]) / (2 * h), (k[:-2] - 2 * k[1:-1] + k[2:]) / h**2]
+
+    def jerk(k: np.ndarray) -> np.ndarray:
+        return (k[3:] - 3 * k[2:-1] + 3 * k[1:-2] - k[:-3]) / h**3
+
+    (phi, phi_d, phi_dd), (theta, theta_d, theta_dd) = cubic(roll), cubic(pitch)
+    x = State.stack(psi_d=(arm[:-1] + arm[1:]) / 2, psi_dd=(arm[1:] - arm[:-1]) / h, phi=phi, phi_d=phi_d,
+                    phi_dd=phi_dd, theta=theta, theta_d=theta_d, theta_dd=theta_dd)
+    u = Controls.stack(psi_ddd=(arm[:-2] - 2 * arm[1:-1] + arm[2:]) / h**2, phi_ddd=jerk(roll), theta_ddd=jerk(pitch))
     return x, u
 
 
@@ -223,12 +209,12 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     tc = max(TRACK_TIME_S, TRACK_STEPS * h)
     bounds = limits(m)
     lim = {name: TRACK_SHARE * hi for name, (_, hi) in bounds.items()}
-    n = len(x) - 1
+    n, s = len(x) - 1, State.of(x)
     c = np.empty((n + 3, NB))
     # the arm: speed and acceleration under jerk (second order)
     vmax, amax, jmax = lim["arm.speed"], lim["arm.acceleration"], lim["arm.jerk"]
-    ref_v, ref_a = np.clip(x[:, 0], -vmax, vmax).tolist(), x[:, 1].tolist()
-    v, a = float(x[0, 0]), float(x[0, 1])  # the start as it is: it fixes the first knots
+    ref_v, ref_a = np.clip(s.psi_d, -vmax, vmax).tolist(), s.psi_dd.tolist()
+    v, a = float(s.psi_d[0]), float(s.psi_dd[0])  # the start as it is: it fixes the first knots
     col = [v - a * h / 2, v + a * h / 2]
     kp, kd = 1.0 / tc**2, 2.0 / tc
     hh, c0, c1 = h * h, col[0], col[1]
@@ -240,13 +226,12 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     c[1:, 0], c[0, 0] = col, col[0]
     # roll and pitch: angle, rate and acceleration under jerk (third order)
     k1, k2, k3 = 3.0 / tc, 3.0 / tc**2, 1.0 / tc**3
-    for cj, (chain, name) in enumerate(((ROLL, "roll"), (PITCH, "pitch")), start=1):
+    for cj, ((angle, rate, acc), name) in enumerate(((s.roll, "roll"), (s.pitch, "pitch")), start=1):
         low, high = (TRACK_SHARE * b for b in bounds[f"{name}.angle"])
         amax, jmax = lim[f"{name}.acceleration"], lim[f"{name}.jerk"]
-        pc, rc, ac = chain
-        ref_p, ref_r, ref_a = np.clip(x[:, pc], low, high).tolist(), x[:, rc].tolist(), x[:, ac].tolist()
-        p, r, a = (float(v) for v in x[0, list(chain)])  # the start as it is
-        col = _cubic_triple(np.array([p, r, a]), h).tolist()
+        ref_p, ref_r, ref_a = np.clip(angle, low, high).tolist(), rate.tolist(), acc.tolist()
+        p, r, a = float(angle[0]), float(rate[0]), float(acc[0])  # the start as it is
+        col = _cubic_triple(p, r, a, h).tolist()
         h3, (c0, c1, c2) = h**3, col
         for k in range(n):
             j = _clipped((ref_a[k + 1] - ref_a[k]) / h + k1 * (ref_a[k] - a) + k2 * (ref_r[k] - r)

@@ -10,8 +10,9 @@ from ..model.machine import Machine
 from ..model.plan import Plan, achieved_g
 from ..model.problem import Problem, WarmStart
 from ..planners.analytic import analytic_motion
-from .declaration import NX, PITCH, ROLL, limits
+from .declaration import limits
 from .grid import Grid
+from .vectors import State
 
 
 def initial_state(problem: Problem) -> np.ndarray:
@@ -32,8 +33,7 @@ def quasi_static(m: Machine, g_ref: np.ndarray, point_m: tuple[float, float, flo
     target = np.asarray(g_ref, dtype=float)
     x = _centre_steady(m, target)
     for _ in range(POINT_ITERATIONS if any(point_m) else 0):
-        joints = np.column_stack([np.zeros(len(x)), x[:, 0], x[:, 1], x[:, 2], x[:, 3], x[:, 4], x[:, 5], x[:, 6],
-                                  x[:, 7]])
+        joints = np.column_stack([np.zeros(len(x)), x])  # ψ (which enters no G), then the state
         offset = achieved_g(joints, m, point_m) - achieved_g(joints, m)
         x = _centre_steady(m, target - offset)
     return x
@@ -44,31 +44,39 @@ def _centre_steady(m: Machine, g_ref: np.ndarray) -> np.ndarray:
     v = np.minimum(steady_arm_speed(np.linalg.norm(g_ref, axis=1), d, gr), m.arm.max_speed or np.inf)
     z = np.zeros_like(v)
     phi, theta = cabin_angles(g_ref, v, z, d, gr)
-    return np.column_stack([v, z, phi, z, z, theta, z, z])
+    return State.stack(psi_d=v, psi_dd=z, phi=phi, phi_d=z, phi_dd=z, theta=theta, theta_d=z, theta_dd=z)
 
 
 def guess_from_states(m: Machine, grid: Grid, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Node states (n+1, 8) and jerks (n, 3) from node values of ψ̇, ψ̈, φ, θ: rates and
     accelerations of roll and pitch and the jerks by differences on the control grid, clipped to
     the machine's limits."""
-    x = states.copy()
-    h = grid.h
-    lim = limits(m)
-    for p, r, a in (ROLL, PITCH):
-        x[:, r] = np.gradient(x[:, p], h) if len(x) > 2 else 0.0
-        x[:, a] = np.gradient(x[:, r], h) if len(x) > 2 else 0.0
-    for col, name in ((1, "arm"), (ROLL[2], "roll"), (PITCH[2], "pitch")):
-        x[:, col] = np.clip(x[:, col], *lim[f"{name}.acceleration"])
-    u = np.diff(x[:, [1, ROLL[2], PITCH[2]]], axis=0) / h
-    ulim = np.array([lim[n][1] for n in ("arm.jerk", "roll.jerk", "pitch.jerk")])
+    s, h, lim = State.of(states), grid.h, limits(m)
+
+    def derivative(y: np.ndarray) -> np.ndarray:
+        return np.gradient(y, h) if len(y) > 2 else np.zeros(len(y))
+
+    def held(acc: np.ndarray, joint: str) -> np.ndarray:
+        return np.clip(acc, *lim[f"{joint}.acceleration"])
+
+    phi_d, theta_d = derivative(s.phi), derivative(s.theta)
+    acc = {"arm": held(s.psi_dd, "arm"), "roll": held(derivative(phi_d), "roll"),
+           "pitch": held(derivative(theta_d), "pitch")}
+    x = State.stack(psi_d=s.psi_d, psi_dd=acc["arm"], phi=s.phi, phi_d=phi_d, phi_dd=acc["roll"], theta=s.theta,
+                    theta_d=theta_d, theta_dd=acc["pitch"])
+    u = np.diff(np.column_stack(list(acc.values())), axis=0) / h  # the jerks: ψ⃛, φ⃛, θ⃛
+    ulim = np.array([lim[f"{joint}.jerk"][1] for joint in acc])
     return x, np.clip(u, -ulim, ulim)
 
 
 def guess_from_plan(m: Machine, grid: Grid, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
     """A warm start from any plan (analytic, limited, ...) sampled at the control nodes."""
-    states = np.zeros((grid.n + 1, NX))
-    for i, c in ((0, "psi_d"), (1, "psi_dd"), (ROLL[0], "phi"), (PITCH[0], "theta")):
-        states[:, i] = np.interp(grid.nodes, plan.t, plan.column(c))
+    def at_nodes(column: str) -> np.ndarray:
+        return np.interp(grid.nodes, plan.t, plan.column(column))
+
+    z = np.zeros(grid.n + 1)
+    states = State.stack(psi_d=at_nodes("psi_d"), psi_dd=at_nodes("psi_dd"), phi=at_nodes("phi"), phi_d=z, phi_dd=z,
+                         theta=at_nodes("theta"), theta_d=z, theta_dd=z)
     return guess_from_states(m, grid, states)
 
 
