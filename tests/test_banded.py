@@ -71,7 +71,7 @@ def test_every_row_is_a_named_limit_of_verify():
     grid = control_grid(Problem("t", M, Demand(np.array([0.0, 0.5]), np.tile([0.0, 0.0, 1.5], (2, 1)))))
     t = np.linspace(0, 0.5, 101)
     names = {c.name for c in verify(make_plan(t, dense(grid, x, u, t), np.zeros((101, 3)), M, "file"), M).checks}
-    assert set(declaration.ROW_NAMES) <= names
+    assert set(declaration.declared().row_names) <= names
     lim = declaration.limits(M)
     assert lim["pitch.acceleration"] == (-8.0, 8.0) and lim["gz.range"] == (-3.0, 16.0)  # Table 1, model.md
     assert lim["gz.onset"] == (-14.5, 14.5) and lim["arm.speed"] == (-4.42, 4.42)
@@ -82,9 +82,10 @@ def test_tightening_scales_one_limit_by_name():
     lo, hi = declaration.bounds(k, margin=1.0)
     factors = declaration.tightened({}, {"pitch.acceleration": 0.5})
     lo2, hi2 = declaration.bounds(k, factors, margin=1.0)
-    changed = [n for n, a, b in zip(declaration.ROW_NAMES, hi, hi2, strict=True) if a != b]
+    row_names = declaration.declared().row_names
+    changed = [n for n, a, b in zip(row_names, hi, hi2, strict=True) if a != b]
     assert changed == ["pitch.acceleration"]
-    i = declaration.ROW_NAMES.index("pitch.acceleration")
+    i = row_names.index("pitch.acceleration")
     assert hi2[i] == pytest.approx(hi[i] * 0.995 * 0.5)
 
 

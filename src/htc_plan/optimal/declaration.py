@@ -294,15 +294,6 @@ def limit_names() -> frozenset[str]:
     return frozenset(declared(Features(cabin_limits=True)).row_names)
 
 
-def __getattr__(name: str) -> object:
-    """ROW_NAMES (the default problem's rows) and LIMIT_NAMES (limit_names()), declared on first use."""
-    if name == "ROW_NAMES":
-        return declared().row_names
-    if name == "LIMIT_NAMES":
-        return limit_names()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def bounds(k: np.ndarray, factors: Mapping[str, float] | None = None, margin: float = MARGIN,
            f: Features = DEFAULT_FEATURES) -> tuple[np.ndarray, np.ndarray]:
     """Scaled low and high of every row for the data k, each limit multiplied by its factor
