@@ -83,7 +83,7 @@ def test_the_lagrangian_change_of_a_bound_is_minus_its_multipliers(short_solved)
     m = short_solved.problem.machine
     rows = [i for i, n in enumerate(pred.d.row_names) if n == "pitch.acceleration"]
     lam = (pred.lam_low[:, rows] + pred.lam_high[:, rows]).sum()
-    bound = pred.hi[0, rows[0]]  # scaled: the margin (the row is divided by the limit)
+    bound = pred.optimum.hi[0, rows[0]]  # scaled: the margin (the row is divided by the limit)
     expected = -lam * bound * 0.1
     assert pred.lagrangian_change(with_value(m, "pitch.acceleration", 1.1 * m.pitch.max_acceleration)) == \
         pytest.approx(expected, rel=1e-9, abs=1e-15)

@@ -166,6 +166,19 @@ class _Functions:
         return self.trial_all(z, p, self.k)
 
 
+@dataclass(frozen=True)
+class Evaluated:
+    """The spline form at node states with one machine's data: the scaled rows, their bounds and
+    scales (N, rows), the objective (g²·s) and the scaled spline coefficients (flat)."""
+
+    rows: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    scale: np.ndarray
+    cost: float
+    y: np.ndarray
+
+
 class Predictor:
     """First-order predictions about the optimal plan of a Solved problem, for changed machines.
     Everything is evaluated on the spline form (the banded solver's, compiled where a C compiler
@@ -186,49 +199,50 @@ class Predictor:
             np.all(np.isfinite(duals.low)) and np.all(np.isfinite(duals.high)))
         self.lam_low = duals.low if duals is not None else np.zeros((n, self.d.rows))
         self.lam_high = duals.high if duals is not None else np.zeros((n, self.d.rows))
-        self.rows, self.lo, self.hi, self.scale, self.cost, _ = self._at(solved.problem.machine)
+        self.optimum = self._at(solved.problem.machine)
 
     def functions(self, m: Machine) -> _Functions:
         return _Functions(self._full, self._trial, np.tile(data(m, self.grid.h, self.terms), (self.grid.n, 1)))
 
-    def _at(self, m: Machine, x: np.ndarray | None = None) -> tuple:
-        """Scaled rows, bounds and scales (N, rows), the objective and the scaled coefficients at
-        node states x (default: the optimal point), with machine m's data."""
+    def _at(self, m: Machine, x: np.ndarray | None = None) -> Evaluated:
+        """The spline form at node states x (default: the optimal point) with machine m's data."""
         n, k = self.grid.n, data(m, self.grid.h, self.terms)
         x = self.solved.solution.x if x is None else x
         y = spline.coefficients_from_states(m, x, self.grid.h).ravel()
         cost, rows = self.functions(m).trial(y[self.lay_idx], self.solved.task.par)
         lo, hi = (np.tile(b, (n, 1)) for b in bounds(k, self.solved.factors, f=self.solved.task.features))
         scale = np.tile(np.asarray(self.d.scales(k), dtype=float).ravel(), (n, 1))
-        return rows, lo, hi, scale, float(cost.sum()), y
+        return Evaluated(rows, lo, hi, scale, float(cost.sum()), y)
 
     def lagrangian_change(self, m: Machine, x: np.ndarray | None = None,
                           lam: tuple[np.ndarray, np.ndarray] | None = None) -> float:
         """ΔL from this machine's data to m's (g²·s) at node states x with multipliers lam (low,
         high; rows in the old scales): default the optimal point and its multipliers."""
-        rows0, _, _, _, cost0, _ = (self.rows, None, None, None, self.cost, None) if x is None else self._at(
-            self.problem.machine, x)
-        rows, lo, hi, scale, cost, _ = self._at(m, x)
+        opt = self.optimum
+        old = opt if x is None else self._at(self.problem.machine, x)
+        new = self._at(m, x)
         lam_low, lam_high = lam or (self.lam_low, self.lam_high)
-        ratio = scale / self.scale  # a new scaled residual in the old row's scale
+        ratio = new.scale / opt.scale  # a new scaled residual in the old row's scale
 
         def change(new_bound: np.ndarray, old_bound: np.ndarray) -> np.ndarray:
             ok = np.isfinite(new_bound) & np.isfinite(old_bound)
-            new = np.where(ok, (rows - np.where(ok, new_bound, 0.0)) * ratio, 0.0)
-            return new - np.where(ok, rows0 - np.where(ok, old_bound, 0.0), 0.0)
+            moved = np.where(ok, (new.rows - np.where(ok, new_bound, 0.0)) * ratio, 0.0)
+            return moved - np.where(ok, old.rows - np.where(ok, old_bound, 0.0), 0.0)
 
-        return (cost - cost0) + float((lam_high * change(hi, self.hi)).sum() - (lam_low * change(lo, self.lo)).sum())
+        return (new.cost - old.cost) + float((lam_high * change(new.hi, opt.hi)).sum()
+                                             - (lam_low * change(new.lo, opt.lo)).sum())
 
     def step(self, m: Machine) -> tuple[Plan, np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """One sensitivity Newton step on machine m's problem from the optimal point: the plan there,
         its node states and its multipliers (low, high; >= 0, in the old rows' scales)."""
         solved, grid = self.solved, self.grid
-        _, lo, hi, scale, _, y = self._at(m)
-        ratio = self.scale / scale  # old scaled quantities into the new rows' scales
-        lay = Layout.of(grid.n, lo, hi, spline.STRUCTURE)
-        old = Layout.of(grid.n, self.lo, self.hi, spline.STRUCTURE)  # the slacks to the relaxed bounds, as solved
-        s_l = np.where(lay.has_l, np.maximum((self.rows - old.lo) * ratio, TINY_SLACK), 1.0)
-        s_u = np.where(lay.has_u, np.maximum((old.hi - self.rows) * ratio, TINY_SLACK), 1.0)
+        opt, new = self.optimum, self._at(m)
+        y = new.y
+        ratio = opt.scale / new.scale  # old scaled quantities into the new rows' scales
+        lay = Layout.of(grid.n, new.lo, new.hi, spline.STRUCTURE)
+        old = Layout.of(grid.n, opt.lo, opt.hi, spline.STRUCTURE)  # the slacks to the relaxed bounds, as solved
+        s_l = np.where(lay.has_l, np.maximum((opt.rows - old.lo) * ratio, TINY_SLACK), 1.0)
+        s_u = np.where(lay.has_u, np.maximum((old.hi - opt.rows) * ratio, TINY_SLACK), 1.0)
         pt = Point(y, s_l, s_u, np.where(lay.has_l, self.lam_low / ratio, 0.0),
                    np.where(lay.has_u, self.lam_high / ratio, 0.0))
         ev = Evaluation(self.functions(m), lay, solved.task.par, pt)
@@ -248,7 +262,7 @@ class Predictor:
     def predict(self, m: Machine) -> Predicted:
         """The changed machine's objective, to first order (the multipliers at the optimum) and by the
         trapezoid rule on dJ*/dp (with the step's point and multipliers too), and its largest error."""
-        objective = self.solved.plan.solver.objective if self.solved.plan.solver else self.cost
+        objective = self.solved.plan.solver.objective if self.solved.plan.solver else self.optimum.cost
         plan, xs, lam = self.step(m)
         first = self.lagrangian_change(m)
         second = 0.5 * (first + self.lagrangian_change(m, xs, lam))
@@ -279,7 +293,7 @@ def sensitivities(solved: Solved, keys: Iterable[str] | None = None, share: floa
         else "none: the solver gave no multipliers (re-solve only)")
     if keys is None:
         keys = _default_keys(solved, ver, pred, share)
-    now = Score(plan.solver.objective if plan.solver else pred.cost, *_largest_error(plan))
+    now = Score(plan.solver.objective if plan.solver else pred.optimum.cost, *_largest_error(plan))
     units = machine_keys()
     out = []
     for key in dict.fromkeys(keys):
@@ -312,6 +326,6 @@ def _default_keys(solved: Solved, ver: Verification, pred: Predictor, share: flo
         lam = (pred.lam_low + pred.lam_high).sum(axis=0)
         for name in dict.fromkeys(pred.d.row_names):
             total = sum(lam[i] for i, n in enumerate(pred.d.row_names) if n == name)
-            if total * share > SIGNIFICANT * max(pred.cost, 1e-300):
+            if total * share > SIGNIFICANT * max(pred.optimum.cost, 1e-300):
                 keys += keys_of(name, ver, solved)
     return list(dict.fromkeys(keys))
