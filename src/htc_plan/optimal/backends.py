@@ -126,6 +126,21 @@ class _Iterations(ca.Callback):
         return [0]
 
 
+@dataclass(frozen=True)
+class NlpResult:
+    """One solve of casadi's nlpsol: its point (scaled variables), objective, status, iterations and
+    time (s), the constraints' multipliers (casadi's sign: positive where an upper bound is active)
+    and the solver's own word for a status htc_plan does not name."""
+
+    w: np.ndarray
+    objective: float
+    status: SolverStatus
+    iterations: int
+    solve_s: float
+    lam_g: np.ndarray
+    detail: str
+
+
 class _Nlpsol:
     """casadi's nlpsol on a window NLP, quiet unless verbose, interruptible, with iteration hook."""
 
@@ -146,12 +161,10 @@ class _Nlpsol:
             opts["fatrop"] = {"max_iter": o.max_iter, "tol": o.tol, "print_level": 10 if o.verbose else 0, **limit}
         self.fn = ca.nlpsol("htc", str(solver), {"x": nlp.w, "p": nlp.par, "f": nlp.f, "g": nlp.g}, opts)
         self.verbose, self.max_iter = o.verbose, o.max_iter
-        self.detail = ""
-        self.lam_g = np.zeros(0)  # the last solve's constraint multipliers (casadi's sign convention)
         self.n_vars, self.n_cons = int(nlp.w.shape[0]), int(nlp.g.shape[0])
 
     def __call__(self, task: Task, w0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
-                 ubg: np.ndarray) -> tuple[np.ndarray, float, SolverStatus, int, float]:
+                 ubg: np.ndarray) -> NlpResult:
         start = time.perf_counter()
         if self.hook is not None:
             self.hook.count, self.hook.listener = 0, task.on_iteration
@@ -160,15 +173,14 @@ class _Nlpsol:
                 res = self.fn(x0=w0, p=task.par.ravel(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         finally:
             if self.hook is not None:
-                self.hook.listener = None
+                self.hook.count, self.hook.listener = 0, None
         if interrupted:  # casadi turns Ctrl-C into a failed solve; make it an interrupt again
             raise KeyboardInterrupt
         stats = dict(self.fn.stats())
         status = SolverStatus.of(stats, self.max_iter)
-        self.detail = str(stats.get("return_status", "")) if status is SolverStatus.OTHER else ""
-        self.lam_g = np.asarray(res["lam_g"], dtype=float).ravel()
-        return (np.asarray(res["x"]).ravel(), float(res["f"]), status,
-                int(stats.get("iter_count", 0) or 0), time.perf_counter() - start)
+        return NlpResult(np.asarray(res["x"]).ravel(), float(res["f"]), status, int(stats.get("iter_count", 0) or 0),
+                         time.perf_counter() - start, np.asarray(res["lam_g"], dtype=float).ravel(),
+                         str(stats.get("return_status", "")) if status is SolverStatus.OTHER else "")
 
 
 class Shooting:
@@ -192,10 +204,10 @@ class Shooting:
         lo, hi = bounds(task.k, factors, f=task.features)
         gap = np.zeros(NX)
         lbg, ubg = np.tile(np.concatenate([gap, lo]), n), np.tile(np.concatenate([gap, hi]), n)
-        w, f, status, iters, secs = self.nlpsol(task, w0, lbx, ubx, lbg, ubg)
-        xs, us = shooting.unpack_variables(w, n, self.xs, self.us)
-        lam = self.nlpsol.lam_g.reshape(n, -1)[:, NX:]  # each interval: its gap rows, then the limit rows
-        return Solution(xs, us, f, status, iters, secs, detail=self.nlpsol.detail,
+        r = self.nlpsol(task, w0, lbx, ubx, lbg, ubg)
+        xs, us = shooting.unpack_variables(r.w, n, self.xs, self.us)
+        lam = r.lam_g.reshape(n, -1)[:, NX:]  # each interval: its gap rows, then the limit rows
+        return Solution(xs, us, r.objective, r.status, r.iterations, r.solve_s, detail=r.detail,
                         duals=Duals.of_signed(lam, str(self.options.solver)))
 
 
@@ -235,10 +247,9 @@ class Banded:
         fixed = spline.STRUCTURE.fixed
         lbx[:fixed] = ubx[:fixed] = y[:fixed]
         lo, hi = bounds(task.k, factors, f=task.features)
-        w, f, status, iters, secs = nlpsol(task, y, lbx, ubx, np.tile(lo, task.grid.n), np.tile(hi, task.grid.n))
-        lam = nlpsol.lam_g.reshape(task.grid.n, -1)
-        return replace(self._solution(w, f, status, iters, secs), detail=nlpsol.detail,
-                       duals=Duals.of_signed(lam, "ipopt"))
+        r = nlpsol(task, y, lbx, ubx, np.tile(lo, task.grid.n), np.tile(hi, task.grid.n))
+        return replace(self._solution(r.w, r.objective, r.status, r.iterations, r.solve_s), detail=r.detail,
+                       duals=Duals.of_signed(r.lam_g.reshape(task.grid.n, -1), "ipopt"))
 
     def _solution(self, y: np.ndarray, f: float, status: SolverStatus, iters: int, secs: float) -> Solution:
         xs, us = spline.states_and_inputs(self.m, y.reshape(-1, spline.NB), self.grid.h)
