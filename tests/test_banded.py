@@ -235,20 +235,6 @@ def test_the_warm_start_tracker_is_stable_on_every_grid(h):
         assert np.abs(us[:, col]).max() <= lim[name][1] * (1 + 1e-9)
 
 
-def test_the_trackers_clip_is_min_and_max_to_the_sign_of_a_zero():
-    """The tracker's written-out clip returns what min(jmax, (amax − a)/h, max(−jmax, (−amax −
-    a)/h, j)) returns, on ties and signed zeros too (the first of equal values)."""
-    rng = np.random.default_rng(9)
-    values = [0.0, -0.0, 1.0, -1.0, 2.0, -2.0, 0.5]
-    for _ in range(4000):
-        j, a = (float(v) for v in rng.choice(values, 2))
-        h, amax, jmax = float(rng.choice([0.5, 1.0, 2.0])), float(rng.choice([0.0, 1.0, 2.0])), \
-            float(rng.choice([0.0, 0.5, 1.0, 2.0]))
-        want = min(jmax, (amax - a) / h, max(-jmax, (-amax - a) / h, j))
-        got = spline._clipped(j, a, h, amax, jmax)
-        assert got == want and np.signbit(got) == np.signbit(want), (j, a, h, amax, jmax)
-
-
 def test_a_locked_joint_is_planned(tmp_path):
     """A machine whose pitch cannot accelerate (limit 0: rows with lo = hi) still gets a plan from
     the banded solver alone, with the pitch held where it started."""

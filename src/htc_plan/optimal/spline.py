@@ -179,25 +179,6 @@ TRACK_STEPS = 3.0  # control intervals per time constant: a discrete tracker nee
 TRACK_SHARE = 0.95  # share of each joint limit the tracking may use
 
 
-def _clipped(j: float, a: float, h: float, amax: float, jmax: float) -> float:
-    """j held to ±jmax and to the jerk that takes a to ±amax in one step h: min(jmax, (amax − a)/h,
-    max(−jmax, (−amax − a)/h, j)) written out: faster than the builtins, and like them taking the
-    first of equal values, down to the sign of a zero."""
-    low = -jmax
-    t = (-amax - a) / h
-    if t > low:
-        low = t
-    if j > low:
-        low = j
-    high = jmax
-    t = (amax - a) / h
-    if t < high:
-        high = t
-    if low < high:
-        high = low
-    return high
-
-
 def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     """Scaled coefficients (N+3, 3) of splines that follow node states x (N+1, 8) from x[0], with
     values clipped into the joint ranges and jerks and accelerations inside the joint limits:
@@ -219,7 +200,8 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
     kp, kd = 1.0 / tc**2, 2.0 / tc
     hh, c0, c1 = h * h, col[0], col[1]
     for k in range(n):  # the last two coefficients kept in locals, not indexed (bitwise the same)
-        j = _clipped((ref_a[k + 1] - ref_a[k]) / h + kp * (ref_v[k] - v) + kd * (ref_a[k] - a), a, h, amax, jmax)
+        j = (ref_a[k + 1] - ref_a[k]) / h + kp * (ref_v[k] - v) + kd * (ref_a[k] - a)
+        j = min(jmax, (amax - a) / h, max(-jmax, (-amax - a) / h, j))  # held to ±jmax and to ±amax after h
         c0, c1 = c1, 2 * c1 - c0 + hh * j
         col.append(c1)
         v, a = v + h * a + hh * j / 2, a + h * j
@@ -234,8 +216,8 @@ def tracked_coefficients(m: Machine, x: np.ndarray, h: float) -> np.ndarray:
         col = _cubic_triple(p, r, a, h).tolist()
         h3, (c0, c1, c2) = h**3, col
         for k in range(n):
-            j = _clipped((ref_a[k + 1] - ref_a[k]) / h + k1 * (ref_a[k] - a) + k2 * (ref_r[k] - r)
-                         + k3 * (ref_p[k] - p), a, h, amax, jmax)
+            j = (ref_a[k + 1] - ref_a[k]) / h + k1 * (ref_a[k] - a) + k2 * (ref_r[k] - r) + k3 * (ref_p[k] - p)
+            j = min(jmax, (amax - a) / h, max(-jmax, (-amax - a) / h, j))
             c0, c1, c2 = c1, c2, h3 * j + 3 * c2 - 3 * c1 + c0
             col.append(c2)
             p, r, a = p + h * r + hh * a / 2 + h3 * j / 6, r + h * a + hh * j / 2, a + h * j
