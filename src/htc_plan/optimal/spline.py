@@ -11,10 +11,12 @@ and c_k … c_k+3:
            φ̈(t_k) = (c_k − 2c_k+1 + c_k+2)/h²,  jerk = (c_k+3 − 3c_k+2 + 3c_k+1 − c_k)/h³
 
 Knot j holds (a_j−1, c_j of roll, c_j of pitch) (knot 0's arm entry is a fixed placeholder), so
-interval k's terms depend on the window of knots k … k+3, 12 coefficients; the initial state fixes
-the first three knots, and the Newton matrix of the rest is banded (half-bandwidth 11) and
-symmetric. Cost and limit rows are the declared ones (`declaration.stage`), evaluated on the
-node states and jerks of each window.
+interval k's terms depend on the window of knots k … k+3, WINDOW = 12 coefficients; the initial
+state fixes the first three knots, and the Newton matrix of the rest is symmetric and banded. Its
+band is stored as the windows' (STRUCTURE: half-bandwidth WINDOW − 1 = 11); the outermost
+diagonal stays zero, as a window's first coefficient (knot k's a_k−1) is not in interval k's
+terms, so the matrix's own half-bandwidth is 10. Cost and limit rows are the declared ones
+(`declaration.stage`), evaluated on the node states and jerks of each window.
 """
 
 from __future__ import annotations
@@ -29,8 +31,8 @@ from ..model.machine import Machine
 from .buffered import Buffered
 from .compiled import compiled_as
 from .declaration import DEFAULT_FEATURES, Features, Terms, data, features, limits, scaled_rows, stage, state_scale
-from .ipm import Structure
 from .vectors import NDATA, NPAR, Controls, Data, State
+from .windows import Structure
 
 NB = 3  # coefficients per knot: arm speed, roll, pitch
 KNOTS = 4  # knots one interval sees
@@ -94,7 +96,7 @@ def compiled_stage(f: Features) -> tuple[ca.Function, ca.Function]:
 
 
 def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX, f: Features) -> tuple[ca.SX, ca.SX]:
-    """The declared cost and scaled limit rows of one interval from its 9 scaled coefficients."""
+    """The declared cost and scaled limit rows of one interval from its WINDOW (12) scaled coefficients."""
     c = Data.of(k)
     xs = State.of(c.x_scale)
     cs = ca.vertcat(xs.psi_d, xs.phi, xs.theta)
