@@ -6,9 +6,6 @@ for nothing outside the server."""
 from __future__ import annotations
 
 import shutil
-import socket
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -21,34 +18,17 @@ FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "-
          "--disable-component-update", "--disable-sync"]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    import uvicorn
-
     from htc_plan.serve.app import create_app
     from htc_plan.serve.folder import Folder
+    from htc_plan.serve.server import Background
 
     folder = tmp_path_factory.mktemp("designer")
     for name in ("paper-verification.toml", "push-pull-banks.toml", "lateral-frazier.toml"):
         shutil.copy(PROBLEMS / name, folder / name)
-    port = free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(Folder.of(folder)), host="127.0.0.1", port=port,
-                                        log_level="warning"))
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    for _ in range(200):
-        if srv.started:
-            break
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}", folder
-    srv.should_exit = True
-    thread.join(10)
+    with Background(create_app(Folder.of(folder))) as url:
+        yield url, folder
 
 
 @pytest.fixture(scope="module")

@@ -50,3 +50,38 @@ def serve(folder: str | Path | None, host: str = "127.0.0.1", port: int = 8765, 
         print(f"htc-plan: could not serve on {host}:{port} (is the port in use?)", file=sys.stderr)
         return 2
     return 0
+
+
+class Background:
+    """The application served on localhost from a thread (for a notebook, a test or a benchmark):
+
+        with Background(create_app(Folder.of("problems"))) as url:
+            httpx.post(url + "/api/plan", content=text)
+    """
+
+    def __init__(self, app, port: int = 0) -> None:  # noqa: ANN001
+        import socket
+
+        import uvicorn
+
+        if port == 0:
+            with socket.socket() as s:
+                s.bind(("127.0.0.1", 0))
+                port = s.getsockname()[1]
+        self.url = f"http://127.0.0.1:{port}"
+        self.server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    def __enter__(self) -> str:
+        import time
+
+        self.thread.start()
+        for _ in range(400):
+            if self.server.started:
+                return self.url
+            time.sleep(0.025)
+        raise RuntimeError(f"the server at {self.url} did not start")
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self.thread.join(10)

@@ -200,7 +200,8 @@ function showDoc() {
 function limitsOf(text) { return text.split(",").map((s) => s.trim()).filter(Boolean); }
 
 // --- planning ------------------------------------------------------------------------------------
-function edited() { clearTimeout(timer); timer = setTimeout(plan, DEBOUNCE_MS); drawDemandPreview(); }
+let editedAt = 0;  // when the edit being planned was made (ms, performance.now)
+function edited() { editedAt = performance.now(); clearTimeout(timer); timer = setTimeout(plan, DEBOUNCE_MS); drawDemandPreview(); }
 
 function clearMessages() {
   document.querySelectorAll(".msg").forEach((m) => { if (m.id !== "save-msg") m.textContent = ""; });
@@ -225,7 +226,7 @@ function showProblem(err) {
 
 async function plan() {
   const mine = ++sequence;
-  const started = performance.now();
+  const started = performance.now(), madeAt = editedAt || started;
   const busy = setTimeout(() => { $("status").textContent = "planning…"; $("verdict").classList.add("busy"); }, 300);
   const params = new URLSearchParams({ client, name: file });
   for (const l of limitsOf($("machine-limit").value)) params.append("machine_limit", l);
@@ -246,6 +247,8 @@ async function plan() {
   last = data;
   render(data);
   updates += 1;
+  document.body.dataset.latencyMs = String(Math.round(performance.now() - madeAt));  // edit to updated page
+  document.body.dataset.bytes = String(JSON.stringify(data).length);
   document.body.dataset.updates = String(updates);
   $("status").textContent = `planned in ${((performance.now() - started) / 1000).toFixed(2)} s`;
 }
