@@ -2,6 +2,8 @@
 the largest value reached, the HTML range of a one-sided limit, departures in time order with
 their causes (a limit, the demand, or the machine's geometry near 1 g)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -48,12 +50,27 @@ def test_every_limit_binds_by_one_rule():
         assert c.binding == (not c.violated and c.margin <= tol), c.name
 
 
-def test_g_magnitude_at_one_g_binds_and_at_two_g_does_not():
+def test_g_magnitude_binds_only_where_the_demand_asks_for_less_than_1_g():
+    """|G| >= 1 at rest costs nothing where the demand is 1 g (issue 25: "binding" means the limit
+    holds the plan away from the demand); where the demand asks for 0.5 g, resting at 1 g binds."""
     rest = verify(arm_plan(np.zeros(100), np.zeros(100)), M).check("g.magnitude")
-    assert rest.binding and rest.margin == pytest.approx(0.0, abs=1e-12)
+    assert not rest.binding and rest.margin == pytest.approx(0.0, abs=1e-12) and rest.binding_windows == ()
+    low = arm_plan(np.zeros(100), np.zeros(100))
+    ref = low.g_ref.copy()
+    ref[40:60, 2] = 0.5
+    asked = verify(replace(low, g_ref=ref), M).check("g.magnitude")
+    assert asked.binding and asked.binding_windows == ((low.t[40], low.t[59]),)
     psi_d = np.sqrt(np.sqrt(3.0) * M.gravity_m_per_s2 / M.arm_length_m)  # radial sqrt(3) g: |G| = 2
     steady = verify(arm_plan(np.full(100, psi_d), np.zeros(100)), M).check("g.magnitude")
     assert not steady.binding and steady.margin == pytest.approx(1.0)
+
+
+def test_g_magnitude_at_rest_is_not_called_binding_in_the_report(verification_problem):
+    """The verification profile rests at 1 g before its onset: g.magnitude is not among the
+    binding limits of its plan (it never holds the plan away from the demand)."""
+    from htc_plan.planners.analytic import plan_analytic
+
+    assert "g.magnitude" not in [c.name for c in verify(plan_analytic(verification_problem), M).binding]
 
 
 def test_peak_is_the_largest_value_reached():

@@ -115,10 +115,13 @@ def between_times(t: np.ndarray, a: float, b: float) -> slice:
 
 
 def check_range(
-    name: str, unit: str, t: np.ndarray, x: np.ndarray, low: float, high: float, can_bind: bool = True
+    name: str, unit: str, t: np.ndarray, x: np.ndarray, low: float, high: float, can_bind: bool = True,
+    costs: np.ndarray | None = None,
 ) -> LimitCheck:
     """Check low <= x <= high on every sample. Broken beyond round-off (1e-9 of the bound);
-    binding where the margin to the nearer bound is at most BINDING_RTOL·max(|bound|, 1)."""
+    binding where the margin to the nearer bound is at most BINDING_RTOL·max(|bound|, 1), and,
+    where costs is given, only on the samples it marks: those where the bound holds the plan away
+    from what was asked (a limit the plan merely rests against costs nothing)."""
     upper = high - x <= x - low
     margins = np.where(upper, high - x, x - low)
     bound = np.where(upper, high, low)
@@ -127,9 +130,12 @@ def check_range(
     scale = np.maximum(np.where(finite, np.abs(np.where(finite, bound, 1.0)), fallback), 1.0)
     broken = margins < -1e-9 * scale
     near = ~broken & (margins <= BINDING_RTOL * scale) if can_bind else np.zeros_like(broken)
+    if costs is not None:
+        near &= costs
     i, j = int(np.argmin(margins)), int(np.argmax(np.abs(x)))
+    binds = bool(near[i]) if costs is None else bool(near.any())
     return LimitCheck(name, unit, float(low), float(high), float(x[j]), float(t[j]), float(margins[i]),
-                      bool(near[i]), bool(broken.any()), windows(t, broken), windows(t, near),
+                      binds, bool(broken.any()), windows(t, broken), windows(t, near),
                       float(x[i]), float(t[i]), float(BINDING_RTOL * scale[i]) if can_bind else float("nan"))
 
 
@@ -235,7 +241,8 @@ def verify(plan: Plan, machine: Machine) -> Verification:
             r = axis.max_onset
             checks.append(check_range(f"{axis.name}.onset", "g/s", tr, rates[:, i], -r, r))
     mag = np.linalg.norm(g, axis=1)
-    checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf))
+    asked = np.linalg.norm(plan.g_ref, axis=1)  # |G| >= 1 binds where the demand asks for less (hypogravity)
+    checks.append(check_range("g.magnitude", "g", t, mag, 1.0, np.inf, costs=asked < 1.0 - BINDING_RTOL))
     cab = machine.cabin
     if cab.max_rate is not None or cab.max_coupled is not None:
         motion = plan.motion

@@ -81,8 +81,10 @@ def vestibular_table(info: dict) -> str:
     """The cabin's angular rate and acceleration (head axes): peak, when, RMS, time above threshold."""
     v = info.get("vestibular") or {}
     names = {"|omega|": "angular rate", "|alpha|": "angular acceleration", "|coupled|": "cross-coupled acceleration"}
-    rows = "".join(f"<tr><td>{names[k]}</td><td>{_num(m['peak'])} {html.escape(m['unit'])}</td>"
-                   f"<td>{_num(m['peak_time_s'])}</td><td>{_num(m['rms'])}</td><td>{_num(m['time_above_s'])}</td></tr>"
+    deg = {"rad/s": "°/s", "rad/s²": "°/s²"}  # in the thresholds' units, as the vestibular literature gives them
+    rows = "".join(f"<tr><td>{names[k]}</td><td>{_num(math.degrees(m['peak']))} {deg.get(m['unit'], m['unit'])}</td>"
+                   f"<td>{_num(m['peak_time_s'])}</td><td>{_num(math.degrees(m['rms']))}</td>"
+                   f"<td>{_num(m['time_above_s'])}</td></tr>"
                    for k, m in v.get("measures", {}).items() if k in names)
     th = v.get("thresholds", {})
     return ("<table id='vestibular'><tr><th>quantity</th><th>peak</th><th>at s</th><th>RMS</th>"

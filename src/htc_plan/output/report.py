@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import textwrap
 from dataclasses import dataclass
 
@@ -74,17 +75,16 @@ def tracking_table(v: Verification) -> str:
 
 
 def vestibular_text(v: Vestibular) -> str:
-    """The vestibular load in three lines: peaks, RMS and time above the detection thresholds."""
+    """The vestibular load in three lines: peaks, RMS and time above the detection thresholds, in
+    °/s and °/s² as the thresholds and the vestibular literature give them (summary.json keeps rad)."""
     th = v.thresholds
     lines = []
-    for key, label, unit, limit in (("|omega|", "cabin angular rate", "rad/s", f"{th.rate_deg_per_s:g} °/s"),
-                                    ("|alpha|", "cabin angular acceleration", "rad/s²",
-                                     f"{th.acceleration_deg_per_s2:g} °/s²"),
-                                    ("|coupled|", "  of it cross-coupled", "rad/s²",
-                                     f"{th.acceleration_deg_per_s2:g} °/s²")):
+    for key, label, unit, limit in (("|omega|", "cabin angular rate", "°/s", th.rate_deg_per_s),
+                                    ("|alpha|", "cabin angular acceleration", "°/s²", th.acceleration_deg_per_s2),
+                                    ("|coupled|", "  of it cross-coupled", "°/s²", th.acceleration_deg_per_s2)):
         m = v.measure(key)
-        lines.append(f"{label}: peak {m.peak:.3g} {unit} at {m.peak_time_s:.2f} s, RMS {m.rms:.3g}, "
-                     f"above {limit} for {m.time_above_s:.1f} s")
+        lines.append(f"{label}: peak {math.degrees(m.peak):.3g} {unit} at {m.peak_time_s:.2f} s, RMS "
+                     f"{math.degrees(m.rms):.3g} {unit}, above {limit:g} {unit} for {m.time_above_s:.1f} s")
     return "\n".join(lines)
 
 
