@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.status import SolverStatus
-from .bandsolve import cholesky, solve
+from .bandsolve import NotPositiveDefinite, cholesky, solve
 from .windows import Evaluation, Layout, Point, WindowFunctions, start_point, upper
 
 ARMIJO = 1e-4
@@ -67,6 +67,6 @@ def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: f
             else:
                 return SolverStatus.LINE_SEARCH_FAILED
             y, d = y + alpha * dy, trial
-    except (FloatingPointError, ValueError):
+    except (FloatingPointError, NotPositiveDefinite):
         return SolverStatus.LINE_SEARCH_FAILED
     return SolverStatus.LINE_SEARCH_FAILED

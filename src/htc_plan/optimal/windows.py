@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .bandsolve import cholesky
+from .bandsolve import NotPositiveDefinite, cholesky
 
 SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
 DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
@@ -155,14 +155,16 @@ def free_band(ab: np.ndarray, n_fixed: int) -> np.ndarray:
 
 
 def factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, float]:
-    """Banded Cholesky of ab + δ·I with the smallest δ of IPOPT's sequence that works."""
+    """Banded Cholesky of ab + δ·I with the smallest δ of IPOPT's sequence that works; (None, δ)
+    where none up to DELTA_MAX does. Only a matrix that is not positive definite is regularised:
+    LAPACK's complaint of an illegal argument (a ValueError) is a bug and propagates."""
     delta = 0.0
     while delta <= DELTA_MAX:
         band = np.array(ab, order="F")  # LAPACK's order, factorised in place: one copy, not two
         band[-1] += delta
         try:
             return cholesky(band, overwrite=True), delta
-        except ValueError:  # NotPositiveDefinite, or a matrix with a NaN
+        except NotPositiveDefinite:  # a NaN too where LAPACK tests for one (else it is in the factor)
             delta = max(DELTA_MIN, delta_last / 3) if delta == 0.0 else delta * 10
     return None, delta
 
