@@ -353,18 +353,18 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
             if restorations < MAX_RESTORATIONS:
                 restorations += 1
                 restored = restore(fns, lay, par, pt, mu_fixed)
-                if not isinstance(restored, SolverStatus):
-                    pt, ev = restored
+                if restored.succeeded and restored.point is not None and restored.evaluation is not None:
+                    pt, ev = restored.point, restored.evaluation
                     filt = _Filter()
                     continue
-                status = restored
+                status = restored.status or SolverStatus.LINE_SEARCH_FAILED
             else:
                 status = SolverStatus.LINE_SEARCH_FAILED
             break
         short_steps = short_steps + 1 if (alpha < STALL_STEP and p_inf > INFEASIBLE) else 0
         if short_steps >= STALL_ITERATIONS:
             restored = restore(fns, lay, par, pt, mu_fixed or mu)
-            status = restored if isinstance(restored, SolverStatus) else SolverStatus.LINE_SEARCH_FAILED
+            status = restored.status or SolverStatus.LINE_SEARCH_FAILED
             break
         moved = _safeguarded(lay, pt.moved(st, alpha, min(ad, max(alpha, DUAL_FLOOR))), target)
         try:

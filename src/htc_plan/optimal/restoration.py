@@ -3,6 +3,8 @@ Gauss-Newton steps on the rows' squared violation, banded like the Newton steps.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..model.status import SolverStatus
@@ -27,29 +29,51 @@ def violation(lay: Layout, d: np.ndarray, margin: float = 0.0) -> np.ndarray:
     return d - np.clip(d, low, high)
 
 
-def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: float
-             ) -> tuple[Point, Evaluation] | SolverStatus:
+@dataclass(frozen=True)
+class Restoration:
+    """How a feasibility restoration ended: succeeded, at a point inside every row with the
+    functions evaluated there, or failed, with a status and the reason in words."""
+
+    iterations: int  # Gauss-Newton steps taken
+    point: Point | None = None  # where it succeeded: slacks at the rows, multipliers on μ's central path
+    evaluation: Evaluation | None = None  # the functions at point
+    status: SolverStatus | None = None  # where it failed: INFEASIBLE or LINE_SEARCH_FAILED
+    reason: str = ""
+
+    @property
+    def succeeded(self) -> bool:
+        return self.status is None
+
+
+def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: float) -> Restoration:
     """Feasibility restoration (IPOPT's idea, in its simplest form): Gauss-Newton steps on the
     squared violation ½‖v(y)‖² of the rows narrowed by RESTORE_MARGIN, each one banded solve like
-    the Newton steps, with a backtracking line search. Returns a point inside every row (slacks
-    at the rows, multipliers on the central path of mu), or INFEASIBLE where the violation stops
-    at a stationary point without reaching zero (the rows cannot all hold near here), or
+    the Newton steps, with a backtracking line search. Succeeds at a point inside every row (slacks
+    at the rows, multipliers on the central path of mu); fails INFEASIBLE where the violation stops
+    at a stationary point without reaching zero (the rows cannot all hold near here), else
     LINE_SEARCH_FAILED."""
-    y = pt.y.copy()
+    y, steps = pt.y.copy(), 0
+
+    def failed(status: SolverStatus, reason: str) -> Restoration:
+        return Restoration(steps, status=status, reason=f"restoration: {reason}")
+
     try:
         cost, d = fns.trial(y[lay.idx], par)
-        for _ in range(RESTORE_ITERATIONS):
+        for steps in range(RESTORE_ITERATIONS):
             v = violation(lay, d, RESTORE_MARGIN)
             phi = 0.5 * float((v * v).sum())
             if phi == 0.0:
                 fresh = start_point(fns, lay, par, y, mu)
-                return fresh, Evaluation(fns, lay, par, fresh)
+                return Restoration(steps, fresh, Evaluation(fns, lay, par, fresh))
             ev = Evaluation(fns, lay, par, Point(y, pt.s_l, pt.s_u, np.zeros_like(pt.lam_l), np.zeros_like(pt.lam_u)))
             active = (v != 0).astype(float)
             grad = lay.scatter(np.einsum("kri,kr->ki", ev.jac, v))[lay.n_fixed:]
-            if float(np.abs(grad).max(initial=0.0)) <= STATIONARY * float(np.abs(v).max()):
+            slope_max = float(np.abs(grad).max(initial=0.0))
+            if slope_max <= STATIONARY * float(np.abs(v).max()):
                 broken = float(np.abs(violation(lay, d)).max(initial=0.0))  # beyond the true bounds
-                return SolverStatus.INFEASIBLE if broken > INFEASIBLE else SolverStatus.LINE_SEARCH_FAILED
+                where = f"the violation stops at {broken:.2e} (its gradient {slope_max:.1e})"
+                return (failed(SolverStatus.INFEASIBLE, f"{where}: the rows cannot all hold near here")
+                        if broken > INFEASIBLE else failed(SolverStatus.LINE_SEARCH_FAILED, where))
             # Gauss-Newton: JᵀJ of the broken rows
             blocks = np.matmul(ev.jac.transpose(0, 2, 1), ev.jac * active[:, :, None])
             ab = lay.free_band(upper(blocks))
@@ -65,8 +89,11 @@ def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: f
                     break
                 alpha *= 0.5
             else:
-                return SolverStatus.LINE_SEARCH_FAILED
+                return failed(SolverStatus.LINE_SEARCH_FAILED, f"no step reduces the violation {phi:.2e}")
             y, d = y + alpha * dy, trial
-    except (FloatingPointError, NotPositiveDefinite):
-        return SolverStatus.LINE_SEARCH_FAILED
-    return SolverStatus.LINE_SEARCH_FAILED
+        steps = RESTORE_ITERATIONS
+    except FloatingPointError as exc:
+        return failed(SolverStatus.LINE_SEARCH_FAILED, f"the functions failed ({exc})")
+    except NotPositiveDefinite:
+        return failed(SolverStatus.LINE_SEARCH_FAILED, "its Gauss-Newton matrix is not positive definite")
+    return failed(SolverStatus.LINE_SEARCH_FAILED, f"rows still broken after {steps} steps")
