@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from htc_plan.model.status import SolverStatus
-from htc_plan.optimal import ipm
+from htc_plan.optimal import ipm, newton
 from htc_plan.optimal.spline import Buffered, StageFunctions
 
 ST = ipm.Structure(block=1, window=3, fixed=2)
@@ -171,12 +171,12 @@ def test_the_safeguard_clips_only_multipliers_outside_its_band():
     returned as it is; one product below or above the band is clipped to its edge, the rest kept."""
     from htc_plan.optimal.windows import Layout
 
-    mu, kappa = 1e-4, ipm.KAPPA_SIGMA
+    mu, kappa = 1e-4, newton.KAPPA_SIGMA
     for products, clipped in (([1e-4, 3e-6, 2e-3], None), ([1e-4, 1e-16, 2e-3], 1), ([1e-4, 2e-3, 1e8], 2)):
         s = np.array([0.5, 2.0, 0.25])
         pt, has = _point(s, np.array(products) / s, [1, 1, 1])
         lay = Layout.of(1, np.where(has, 0.0, -np.inf), np.full((1, 3), np.inf), ipm.Structure(1, 3, 0))
-        out = ipm._safeguarded(lay, pt, mu)
+        out = newton.safeguarded(lay, pt, mu)
         if clipped is None:
             assert out is pt
             continue
@@ -193,8 +193,8 @@ def test_the_step_to_the_boundary_ignores_sides_without_a_bound():
 
     pt, has = _point([1.0, 0.5, 1.0], [2.0, 1.0, 0.0], [1, 1, 0])
     lay = Layout.of(1, np.where(has, 0.0, -np.inf), np.full((1, 3), np.inf), ipm.Structure(1, 3, 0))
-    newton = ipm.NewtonSystem(lay, None, pt, None, (None, None, None))
+    system = newton.NewtonSystem(lay, None, pt, None, (None, None, None))
     zero = np.zeros((1, 3))
     st = Point(np.zeros(3), np.array([[-2.0, 0.0, 0.0]]), zero, np.array([[0.0, -4.0, 0.0]]), zero)
-    assert newton.max_steps(st, 0.99) == (pytest.approx(0.99 * 0.5), pytest.approx(0.99 * 0.25))
-    assert newton.max_steps(Point(np.zeros(3), zero, zero, zero, zero), 0.99) == (1.0, 1.0)
+    assert system.max_steps(st, 0.99) == (pytest.approx(0.99 * 0.5), pytest.approx(0.99 * 0.25))
+    assert system.max_steps(Point(np.zeros(3), zero, zero, zero, zero), 0.99) == (1.0, 1.0)
