@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 MODULES = ("model/kinematics", "model/inverse", "checks/verify", "planners/analytic", "planners/limited", "optimal/ipm",
-           "optimal/newton")
+           "optimal/newton", "optimal/linesearch")
 ROOT = Path(__file__).resolve().parents[1]
 MUTANTS = ROOT / "mutants" / "src" / "htc_plan"
 KILLED, TIMEOUT, SURVIVED = {1, 3}, {36, -24, 24, 152, 255}, {0}

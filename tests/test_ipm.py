@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from htc_plan.model.status import SolverStatus
-from htc_plan.optimal import ipm, newton
+from htc_plan.optimal import ipm, linesearch, newton
 from htc_plan.optimal.spline import Buffered, StageFunctions
 
 ST = ipm.Structure(block=1, window=3, fixed=2)
@@ -117,7 +117,7 @@ def test_the_line_search_is_what_converges_a_far_start():
 
 def test_without_the_line_search_the_far_start_fails(monkeypatch):
     """The same problem with every step taken whole: Newton's iterates run away."""
-    monkeypatch.setattr(ipm._Filter, "search", lambda self, fns, lay, par, nt, st, alpha, mu: alpha)
+    monkeypatch.setattr(linesearch.Filter, "search", lambda self, fns, lay, par, nt, st, alpha, mu: alpha)
     n = 4
     res = ipm.solve(_pseudo_huber(n), np.zeros((n, 1)), np.full(n + 2, 0.3), *bounds(n, (-100.0, 100.0)), ST,
                     max_iter=60)

@@ -26,15 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.status import SolverStatus
+from .linesearch import Filter
 from .newton import Complementarity, NewtonSystem, centring_step, dual_residual, predictor_corrector, safeguarded
 from .restoration import restore
 from .windows import Evaluation, Layout, Point, Structure, WindowFunctions, factorise, start_point
 
 __all__ = ["IpmResult", "Iterate", "NewtonSystem", "Structure", "WindowFunctions", "dual_residual", "solve"]
 
-ARMIJO = 1e-4
-GAMMA_THETA, GAMMA_F = 1e-5, 1e-8  # filter margins (IPOPT's defaults)
-MAX_BACKTRACKS = 30
 DIVERGING = 1e12  # a barrier parameter or a scaled variable beyond this ends the solve
 INFEASIBLE = 1e-3  # a scaled violation beyond this: the rows are broken (more centring, stall detection)
 STEP_MAX = 2.0  # longest step of the scaled variables: a longer Newton step is shortened to it
@@ -81,66 +79,9 @@ class IpmResult:
         return self.status is SolverStatus.SUCCEEDED
 
 
-def _barrier(lay: Layout, f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float) -> float:
-    """The barrier objective f − μ·Σ log s over the bounds that exist (s = 1, log s = 0, on a side
-    without a bound: Point's invariant)."""
-    return f - mu * float(np.log(s_l).sum() + np.log(s_u).sum())
-
-
-def _absolute(r_l: np.ndarray, r_u: np.ndarray) -> float:
-    """‖r‖₁ of both sides' residuals."""
-    return float(np.abs(r_l).sum() + np.abs(r_u).sum())
-
-
-class _Filter:
-    """IPOPT's filter line search: a step passes the Armijo test on the barrier objective φ_μ, or
-    reduces the violation θ = ‖r_p‖₁ or φ_μ, and must be acceptable to the filter. Under Mehrotra's
-    free barrier parameter μ moves every iteration, so φ_μ of two iterations do not compare; the
-    filter's entries are kept on (θ, objective f) instead, as IPOPT's free-mode filter keeps them,
-    and hold for the whole solve."""
-
-    def __init__(self) -> None:
-        self.entries: list[tuple[float, float]] = []
-        self.theta_max: float | None = None
-
-    def search(self, fns: WindowFunctions, lay: Layout, par: np.ndarray, nt: NewtonSystem, st: Point,
-               alpha: float, mu: float) -> float | None:
-        """The accepted primal step length along st from at most alpha, or None."""
-        pt = nt.pt
-        phi0 = _barrier(lay, nt.ev.f, pt.s_l, pt.s_u, mu)
-        theta0 = _absolute(nt.r_l, nt.r_u)
-        if self.theta_max is None:
-            self.theta_max = 1e4 * max(1.0, theta0)
-        slope = float(np.dot(lay.scatter(nt.ev.grad), st.y)) - mu * float(
-            (st.s_l / pt.s_l).sum() + (st.s_u / pt.s_u).sum())  # ds = 0 where there is no bound
-        for _ in range(MAX_BACKTRACKS):
-            s_l, s_u = pt.s_l + alpha * st.s_l, pt.s_u + alpha * st.s_u
-            try:
-                cost, d = fns.trial((pt.y + alpha * st.y)[lay.idx], par)
-            except FloatingPointError:  # a trial point where the functions fail: step back
-                alpha *= 0.5
-                continue
-            f = float(cost.sum())
-            phi = _barrier(lay, f, s_l, s_u, mu)
-            theta = _absolute(*lay.violation(d, s_l, s_u))
-            if (math.isfinite(phi) and math.isfinite(theta) and theta <= self.theta_max
-                    and all(theta < th or f < fh for th, fh in self.entries)):
-                f_type = slope < 0 and (theta0 == 0 or math.log(alpha) + 2.3 * math.log(-slope)
-                                        > 1.1 * math.log(theta0))  # α·(−slope)^2.3 > θ^1.1
-                if f_type and phi <= phi0 + ARMIJO * alpha * slope:
-                    return alpha
-                if not f_type and (theta <= (1 - GAMMA_THETA) * theta0 or phi <= phi0 - GAMMA_F * theta0):
-                    self.entries.append(((1 - GAMMA_THETA) * theta0, nt.ev.f - GAMMA_F * theta0))
-                    return alpha
-            alpha *= 0.5
-        return None
-
-
-
-
 def _scaling(lay: Layout, pt: Point) -> float:
     """IPOPT's s_d (= s_c here, every multiplier belongs to a bound): 1, or the mean multiplier / S_MAX."""
-    return max(S_MAX, _absolute(pt.lam_l, pt.lam_u) / max(lay.bounds, 1)) / S_MAX
+    return max(S_MAX, float(np.abs(pt.lam_l).sum() + np.abs(pt.lam_u).sum()) / max(lay.bounds, 1)) / S_MAX
 
 
 def _monotone_mu(mu: float, p_inf: float, d_inf: float) -> float:
@@ -169,7 +110,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         ev = Evaluation(fns, lay, par, pt)
     except FloatingPointError:
         return IpmResult(y0.copy(), SolverStatus.INVALID_NUMBER, 0, f, p_inf, d_inf, c_inf)
-    filt = _Filter()
+    filt = Filter()
     delta, short_steps = 0.0, 0
     monotone, mu_fixed, restorations = False, 0.0, 0
     best_error, since_best = math.inf, 0
@@ -204,13 +145,13 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         best_error, since_best = (error, 0) if error < PROGRESS * best_error else (best_error, since_best + 1)
         if not monotone and since_best >= FREE_PATIENCE:  # free mode makes no progress
             monotone, mu_fixed = True, _monotone_mu(mu, p_inf, d_inf / scale)
-            filt = _Filter()
+            filt = Filter()
         if monotone:
             barrier_error = max(p_inf, d_inf / scale, Complementarity.off(lay, pt, mu_fixed) / scale)
             while barrier_error <= KAPPA_EPS * mu_fixed and mu_fixed > tol / 10:  # next barrier subproblem
                 mu_fixed = max(tol / 10, min(KAPPA_MU * mu_fixed, mu_fixed**THETA_MU))
                 barrier_error = max(p_inf, d_inf / scale, Complementarity.off(lay, pt, mu_fixed) / scale)
-                filt = _Filter()
+                filt = Filter()
         ab = lay.free_band(ev.upper)
         chol, delta = factorise(ab, delta)
         if chol is None:
@@ -226,14 +167,14 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         if alpha is None:
             if not monotone:  # as IPOPT's adaptive strategy: fall back to a fixed barrier parameter
                 monotone, mu_fixed = True, _monotone_mu(mu, p_inf, d_inf / scale)
-                filt = _Filter()
+                filt = Filter()
                 continue
             if restorations < MAX_RESTORATIONS:
                 restorations += 1
                 restored = restore(fns, lay, par, pt, mu_fixed)
                 if restored.succeeded and restored.point is not None and restored.evaluation is not None:
                     pt, ev = restored.point, restored.evaluation
-                    filt = _Filter()
+                    filt = Filter()
                     continue
                 status = restored.status or SolverStatus.LINE_SEARCH_FAILED
             else:
