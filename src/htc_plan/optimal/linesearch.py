@@ -31,7 +31,7 @@ class Filter:
     reduces the violation θ = ‖r_p‖₁ or φ_μ, and must be acceptable to the filter. Under Mehrotra's
     free barrier parameter μ moves every iteration, so φ_μ of two iterations do not compare; the
     filter's entries are kept on (θ, objective f) instead, as IPOPT's free-mode filter keeps them,
-    and hold for the whole solve."""
+    and hold for the whole of free mode (monotone mode starts a filter for each barrier subproblem)."""
 
     def __init__(self) -> None:
         self.entries: list[tuple[float, float]] = []
