@@ -2,11 +2,91 @@
 to monotone mode, feasibility restoration that succeeds and that fails, and the Newton matrix's
 regularisation, which must not hide a LAPACK error (problems built as in test_ipm.py)."""
 
+import math
+
+import casadi as ca
 import numpy as np
 import pytest
+from test_ipm import ST, bounds, functions
 
-from htc_plan.optimal import bandsolve
+from htc_plan.model.status import SolverStatus
+from htc_plan.optimal import bandsolve, ipm
 from htc_plan.optimal.windows import factorise
+
+
+def _solve(fns, par, y0, lo_hi):
+    """ipm.solve with its iterates, as the callback sees them."""
+    iterates = []
+    res = ipm.solve(fns, par, y0, *lo_hi, ST, callback=iterates.append)
+    return res, iterates
+
+
+def _modes_switch_once(res, iterates):
+    """Free mode up to the iteration where it gave up, monotone mode after it."""
+    k = res.monotone_from
+    return k is not None and all(it.mode is ipm.Mode.FREE for it in iterates[: k + 1]) and all(
+        it.mode is ipm.Mode.MONOTONE for it in iterates[k + 1:])
+
+
+def test_free_mode_whose_line_search_fails_gives_way_to_monotone_mode():
+    """min −Σ v subject to v³ − v <= 0 (and >= −10) from v = 0: the first step overshoots the
+    row's bend at v = 1, and from there free mode's line search finds no step; monotone mode takes
+    over from the same point (the next iterate is where the last one was) and converges to v = 1."""
+    n = 4
+    fns = functions(n, lambda z, q: -z[2], lambda z, q: [z[2] ** 3 - z[2]])
+    res, iterates = _solve(fns, np.zeros((n, 1)), np.zeros(n + 2), bounds(n, (-10.0, 0.0)))
+    assert res.status is SolverStatus.SUCCEEDED and np.allclose(res.y[2:], 1.0, atol=1e-7)
+    assert _modes_switch_once(res, iterates) and res.monotone_from < ipm.FREE_PATIENCE
+    k = res.monotone_from
+    assert iterates[k + 1].objective == iterates[k].objective
+    assert iterates[k + 1].mu == ipm.MONOTONE_SHARE  # the residuals beyond 1: μ fixed at its largest start
+    assert res.restorations == ()
+
+
+def test_free_mode_without_progress_gives_way_to_monotone_mode():
+    """min Σ v subject to v_k² + v_k−1² = 1 from v = 0 (the two fixed variables 0 too): the answer
+    alternates −1 and nearly 0, where the row's gradient 2·v nearly vanishes, and Mehrotra's free
+    barrier parameter wanders off without 10 % progress for FREE_PATIENCE iterations; monotone mode
+    then converges."""
+    n = 4
+    fns = functions(n, lambda z, q: z[2], lambda z, q: [z[2] ** 2 + z[1] ** 2])
+    res, iterates = _solve(fns, np.zeros((n, 1)), np.zeros(n + 2), bounds(n, (1.0, 1.0)))
+    assert res.status is SolverStatus.SUCCEEDED
+    assert _modes_switch_once(res, iterates) and res.monotone_from == ipm.FREE_PATIENCE
+    assert np.allclose(res.y[2::2], -1.0, atol=1e-7) and np.all(np.abs(res.y[3::2]) < 1e-3)
+
+
+def test_a_restoration_that_succeeds_and_the_solve_goes_on_to_converge():
+    """A pseudo-Huber cost pulling v towards p (−2.5 to 2.5) and the row 0.9 <= tanh(3·v) <= 0.95,
+    from v = −0.7, where tanh is nearly flat: monotone mode's line search fails at a point still
+    outside the rows; restoration (Gauss-Newton steps on their violation) finds one inside them,
+    and from there the solve converges to the rows' solution."""
+    n = 5
+    p = np.linspace(-2.5, 2.5, n)[:, None]
+    fns = functions(n, lambda z, q: ca.sqrt(0.01 + (z[2] - q[0]) ** 2), lambda z, q: [ca.tanh(3 * z[2])])
+    res, iterates = _solve(fns, p, np.full(n + 2, -0.7), bounds(n, (0.9, 0.95)))
+    assert res.status is SolverStatus.SUCCEEDED and res.detail == ""
+    assert len(res.restorations) == 1
+    restored = res.restorations[0]
+    assert restored.succeeded and restored.status is None and restored.iterations > 0  # it started outside
+    rows = np.tanh(3 * restored.point.y[2:])
+    assert np.all((rows > 0.9) & (rows < 0.95))
+    assert iterates[0].primal > 1.0 and res.monotone_from is not None
+    v = np.arctanh(np.array([0.9, 0.95])) / 3
+    assert np.allclose(res.y[2:], np.clip(p[:, 0], *v), atol=1e-6)
+
+
+def test_a_restoration_that_finds_no_feasible_point_ends_the_solve_with_its_reason():
+    """v² <= −1 holds nowhere: restoration stops where the violation is stationary, and the solve
+    ends with INFEASIBLE and restoration's reason, its last point still outside the row."""
+    n = 4
+    fns = functions(n, lambda z, q: z[2] ** 2, lambda z, q: [z[2] ** 2])
+    res, _ = _solve(fns, np.zeros((n, 1)), np.full(n + 2, -5.0), bounds(n, (-math.inf, -1.0)))
+    assert res.status is SolverStatus.INFEASIBLE and not res.success
+    failed = res.restorations[-1]
+    assert not failed.succeeded and failed.point is None and failed.status is SolverStatus.INFEASIBLE
+    assert res.detail == failed.reason and "cannot all hold" in res.detail
+    assert res.primal_infeasibility > 0.5
 
 
 def test_factorise_regularises_an_indefinite_matrix_but_lets_an_illegal_argument_through(monkeypatch):
