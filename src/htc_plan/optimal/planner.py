@@ -113,7 +113,7 @@ class _Run:
         part = Attempt(label, str(self.problem.settings.solver), sol.iterations, sol.status)
         if (isinstance(self.solver, Banded) and not sol.converged and sol.status is not SolverStatus.TIME_LIMIT
                 and sol.resume is not None and time.perf_counter() < self.task.deadline):
-            # The banded method has no feasibility restoration: IPOPT goes on from where it stopped.
+            # The banded method ends where its restoration cannot go on: IPOPT goes on from where it stopped.
             # After the banded method's whole iteration budget IPOPT gets a tenth of it: the
             # hand-over is for what the banded method cannot do (a step it cannot find), not for
             # more iterations on a problem that converges slowly for both.

@@ -44,7 +44,7 @@ from . import spline
 from .buffered import Buffered
 from .declaration import bounds, data, declared
 from .grid import dense, rollout
-from .ipm import NewtonSystem, dual_residual
+from .newton import NewtonSystem, dual_residual
 from .planner import Solved, solve_optimal, terms_of
 from .windows import Evaluation, Layout, Point, factorise
 
