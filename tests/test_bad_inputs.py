@@ -55,6 +55,7 @@ def test_the_console_script_shows_no_traceback(tmp_path):
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
 
 
+@pytest.mark.slow
 def test_ten_million_rows(tmp_path):
     """A CSV of ten million rows is refused (1,000,000 at most) without reading it all."""
     path = tmp_path / "huge.csv"

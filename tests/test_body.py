@@ -78,6 +78,7 @@ def test_a_plans_cabin_motion_is_computed_once_and_read_only(short_problem):
     assert not np.array_equal(other.motion["omega_x"], motion["omega_x"])
 
 
+@pytest.mark.slow
 def test_a_demand_at_the_heart_is_tracked_there(tmp_path):
     """[demand] point = "heart": the plan's gx, gy, gz are G at the heart and track the demand;
     the CSV carries G at every named point and the cabin's motion; summary.json says so."""
@@ -137,6 +138,7 @@ def _angles(plan):
     return np.degrees(np.arccos(np.clip(cos, -1, 1)))
 
 
+@pytest.mark.slow
 def test_weighing_the_cross_coupling_trades_it_against_tracking(tmp_path):
     from htc_plan.optimal.planner import plan_optimal
 
@@ -160,6 +162,7 @@ def test_a_direction_cone_frees_the_direction_and_keeps_the_magnitude(tmp_path):
     assert _angles(coned).max() < 5.5 and _angles(coned).max() > _angles(base).max()
 
 
+@pytest.mark.slow
 def test_a_cabin_limit_on_cross_coupling_holds(tmp_path):
     """A machine limit on the cross-coupled angular acceleration is a named check of verify, and
     the optimal plan keeps it (where the plan without it does not)."""

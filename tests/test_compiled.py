@@ -155,6 +155,7 @@ def _recorded(monkeypatch) -> list[list[str]]:
     return lines
 
 
+@pytest.mark.slow
 @needs_cc
 def test_a_library_is_tuned_for_its_processor_and_kept_for_it_alone(tmp_path, monkeypatch):
     """Built with NATIVE where the processor can be named, under a key naming it: another

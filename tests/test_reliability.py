@@ -67,6 +67,7 @@ def digest(folder):
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
 
 
+@pytest.mark.slow
 def test_interrupted_run_leaves_the_earlier_output(tmp_path):
     """Ctrl-C in the middle of a solve: exit 130, the earlier plan untouched, no temporary files."""
     cli = [sys.executable, "-m", "htc_plan.cli", "plan"]
@@ -110,6 +111,7 @@ def test_plan_csv_round_trip(tmp_path):
         assert np.allclose(a, b, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(levels(6, 4, (-2.0, 9.0)), levels(6, 4, (-2.0, 9.0)), st.floats(0.5, 30.0), st.floats(0.3, 2.0))
 def test_no_plan_marked_successful_breaks_a_limit(start, level, onset, hold):

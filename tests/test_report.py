@@ -38,6 +38,7 @@ def test_figures_are_figures(verification_problem):
     assert isinstance(compare_figure({"a": plan, "b": plan}, machine), Figure)
 
 
+@pytest.mark.slow
 def test_legends_cover_no_data(verification_problem):
     """Every legend lies beside its panel (or below the figure's), never over a plot."""
     machine = verification_problem.machine
@@ -178,6 +179,7 @@ def test_report_files(report):
     assert json.loads((report / "summary.json").read_text())["method"] == "optimal"
 
 
+@pytest.mark.slow
 def test_plan_plot_writes_the_pngs(tmp_path):
     demand = tmp_path / "d.csv"
     demand.write_text("t,gx,gy,gz\n0,0,0,2\n3,0,0,2\n")
@@ -188,6 +190,7 @@ def test_plan_plot_writes_the_pngs(tmp_path):
     assert pngs == ["arm.png", "body.png", "g.png", "gimbal.png", "timeline.png"]
 
 
+@pytest.mark.slow
 def test_compare_plot_writes_compare_png(tmp_path):
     demand = tmp_path / "d.csv"
     demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n1,0,0,1.4\n2,0,0,3\n4,0,0,3\n")
@@ -204,6 +207,7 @@ def chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+@pytest.mark.slow
 def test_report_renders_in_chromium(report, tmp_path):
     """In headless Chromium: every image loads, the interactive figures draw, a hover label
     appears over a trace, the page asks for nothing outside its own file, and print shows the PNGs

@@ -108,6 +108,7 @@ def test_a_problem_may_not_reach_outside_the_folder(client, folder):
     assert r.status_code == 403
 
 
+@pytest.mark.slow
 def test_saving_stays_in_the_folder_and_asks_before_overwriting(client, folder):
     body = {"name": "../escape", "toml": SHORT.format(level=3.0)}
     assert client.post("/api/save", json=body).status_code == 403
@@ -179,7 +180,7 @@ def test_a_planner_fault_is_a_result_and_the_server_goes_on(client, monkeypatch)
 def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder):
     """Two edits of one client: the first, still solving when the second arrives, stops at its
     next iteration (Cancelled), and only the second is planned; another client is not touched."""
-    jobs = Jobs(workers=2)
+    jobs = Jobs()
     f = Folder.of(folder)
     slow = f.problem((folder / "paper-verification.toml").read_text(), "paper-verification.toml")
     quick = f.problem(SHORT.format(level=3.0), "short.toml")

@@ -63,6 +63,7 @@ def count(page) -> int:
     return int(page.evaluate("document.body.dataset.updates"))
 
 
+@pytest.mark.slow
 def test_open_edit_and_see_the_verdict_change(server, browser):
     url, _ = server
     page, errors, foreign = opened(browser, url)
@@ -87,6 +88,7 @@ def test_open_edit_and_see_the_verdict_change(server, browser):
     assert not foreign, foreign
 
 
+@pytest.mark.slow
 def test_a_bad_value_shows_the_commands_message_beside_its_field(server, browser):
     url, _ = server
     page, errors, _ = opened(browser, url)
@@ -104,6 +106,7 @@ def test_a_bad_value_shows_the_commands_message_beside_its_field(server, browser
     assert len(expected) == 1 and errors == expected, errors
 
 
+@pytest.mark.slow
 def test_the_machine_follows_the_cursor_and_a_compare_lists_every_planner(server, browser):
     url, _ = server
     page, errors, _ = opened(browser, url)

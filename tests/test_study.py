@@ -63,6 +63,7 @@ def test_value_ranges_from_the_command_line():
     assert len(parse_values("0.5:15:0.5", "--onsets")) == 30
 
 
+@pytest.mark.slow
 def test_batch_plans_every_good_file_names_every_bad_one_and_resumes(tmp_path):
     """Bad files are named (exit 2) while the others are planned; a re-run re-plans nothing."""
     folder = _files(tmp_path / "in", {"low": 2.0, "high": 4.0})
@@ -106,6 +107,7 @@ def test_a_failing_task_is_a_row_not_the_end_of_the_study(tmp_path, monkeypatch)
     assert by["bad"]["verdict"] == "error" and "FloatingPointError: overflow" in by["bad"]["reason"]
 
 
+@pytest.mark.slow
 def test_batch_on_a_local_dask_cluster_with_a_what_if(tmp_path):
     """Two worker processes; pitch acceleration varied: a row per problem and variant, the variant
     in its columns, its machine in each plan's summary."""
@@ -146,6 +148,7 @@ def test_bad_study_options_are_one_line_and_exit_2(tmp_path):
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "--out" in res.stderr
 
 
+@pytest.mark.slow
 def test_the_compiled_cache_survives_processes_building_it_at_once(tmp_path):
     """Four processes, released together by a start file, compile the same stage function into
     an empty cache: all load a working library and agree (no corrupted or half-written file)."""
@@ -171,6 +174,7 @@ def test_the_compiled_cache_survives_processes_building_it_at_once(tmp_path):
         assert len(libs) == 1 and not [p for p in (tmp_path / "cache").iterdir() if p.is_dir()]
 
 
+@pytest.mark.slow
 def test_batch_through_a_real_two_process_cluster(tmp_path):
     """A scheduler and a worker started as separate processes with dask's own commands, as a user
     would; htc-plan batch --scheduler plans on that worker."""
@@ -221,6 +225,7 @@ def test_a_plan_out_of_time_is_a_timed_out_row_planned_again_on_a_re_run(tmp_pat
     assert again[0]["verdict"] == "ok" and not again[0]["resumed"]
 
 
+@pytest.mark.slow
 def test_envelope_exit_codes(tmp_path):
     """0 when every cell was planned and kept the machine's limits, even where the demand is beyond
     them; 1 when a cell timed out."""

@@ -28,9 +28,12 @@ class Counts:
 
 @dataclass
 class Jobs:
-    """workers: solves at once (the rest wait their turn)."""
+    """workers: solves at once (the rest wait their turn). One: the optimal planner keeps its
+    compiled functions and their evaluation buffers per problem structure in the process, shared
+    by every solve of that structure, and spreads one solve's evaluations over the cores itself;
+    two solves at once in one process would write into each other's buffers."""
 
-    workers: int = 2
+    workers: int = 1
     counts: Counts = field(default_factory=Counts)
 
     def __post_init__(self) -> None:
