@@ -16,6 +16,7 @@ pytest.importorskip("fastapi", reason="fastapi (a dependency of serve) is not in
 from fastapi.testclient import TestClient  # noqa: E402
 
 from htc_plan.cli import main  # noqa: E402
+from htc_plan.planners.base import Hooks  # noqa: E402
 from htc_plan.serve.app import MAX_BODY, MAX_SAMPLES, create_app  # noqa: E402
 from htc_plan.serve.folder import Folder  # noqa: E402
 from htc_plan.serve.jobs import Jobs  # noqa: E402
@@ -177,14 +178,34 @@ def test_a_planner_fault_is_a_result_and_the_server_goes_on(client, monkeypatch)
     assert client.post("/api/plan?method=analytic", content=SHORT.format(level=3.0)).status_code == 200
 
 
-def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder):
+def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder, monkeypatch):
     """Two edits of one client: the first, still solving when the second arrives, stops at its
-    next iteration (Cancelled), and only the second is planned; another client is not touched."""
+    next iteration (Cancelled), and only the second is planned; another client is not touched.
+    The first solve's first iteration waits until the second edit has been received, so that
+    the first is surely still solving then (not a race against the clock)."""
+    from htc_plan.serve import jobs as jobs_module
+
     jobs = Jobs()
     f = Folder.of(folder)
     slow = f.problem((folder / "paper-verification.toml").read_text(), "paper-verification.toml")
     quick = f.problem(SHORT.format(level=3.0), "short.toml")
     outcome: dict[str, object] = {}
+    solve = jobs_module.solve
+
+    def held_at_the_first_iteration(problem, method, hooks):
+        waiting = [problem is slow]
+
+        def on_iteration(k, objective):
+            if waiting[0]:
+                waiting[0] = False
+                deadline = time.monotonic() + 30
+                while jobs._latest.get("a") == 1 and time.monotonic() < deadline:
+                    time.sleep(0.005)
+            hooks.on_iteration(k, objective)
+
+        return solve(problem, method, Hooks(on_iteration=on_iteration))
+
+    monkeypatch.setattr(jobs_module, "solve", held_at_the_first_iteration)
 
     def first() -> None:
         try:
@@ -194,7 +215,9 @@ def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder):
 
     thread = threading.Thread(target=first)
     thread.start()
-    time.sleep(0.15)  # the first solve is under way (its set-up and first iterations)
+    deadline = time.monotonic() + 30
+    while "a" not in jobs._latest and time.monotonic() < deadline:
+        time.sleep(0.005)
     _, second = jobs.plan("a", quick)
     other_id, other = jobs.plan("b", quick)
     thread.join(60)
