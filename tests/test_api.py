@@ -26,6 +26,21 @@ def test_the_readme_example(tmp_path):
     assert (tmp_path / "plan.csv").read_text().startswith("t,psi,psi_d,psi_dd")
 
 
+def test_the_readme_python_api_runs_as_written(tmp_path, monkeypatch):
+    """The README's Python API block, run as printed (its output folder moved to tmp_path)."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("## Python API", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    assert "htc_plan.solve(" in block and "htc_plan.configured(" in block
+    monkeypatch.chdir(ROOT)
+    space: dict[str, object] = {}
+    exec(compile(block.replace('"out/verification"', repr(str(tmp_path))), "README.md", "exec"), space)
+    assert space["problem"].settings.cone_deg == 10 and space["plan"].method is Method.LIMITED
+    assert json.loads((tmp_path / "summary.json").read_text())["exit_code"] == space["result"].code == 0
+    with pytest.raises(htc_plan.ProblemError) as error:
+        htc_plan.configured(space["problem"], {"cone_deg": -1})
+    assert error.value.key == "cone_deg"
+
+
 @pytest.mark.parametrize("method", PLANNERS)
 def test_every_planner_takes_the_same_call(method, short_problem):
     seen = []

@@ -38,8 +38,8 @@ if TYPE_CHECKING:
 
 
 def __getattr__(name: str) -> object:
-    """htc_plan.EnvelopeSpec (the studies' envelope grid) and htc_plan.Result (what solve
-    returns), imported on first use."""
+    """htc_plan.EnvelopeSpec (the studies' envelope grid), htc_plan.Result (what solve returns)
+    and htc_plan.ProblemError (what a bad problem or setting raises), imported on first use."""
     if name == "EnvelopeSpec":
         from .study.envelope import EnvelopeSpec
 
@@ -48,6 +48,10 @@ def __getattr__(name: str) -> object:
         from .planning import Result
 
         return Result
+    if name == "ProblemError":
+        from .model.problem import ProblemError
+
+        return ProblemError
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -70,9 +74,7 @@ def solve(problem: Problem, method: str | None = None, hooks: Hooks | None = Non
 def configured(problem: Problem, changes: dict[str, object]) -> Problem:
     """The problem with planner settings changed ({"cone_deg": 10}), each checked by the settings
     table as a problem file's are; ProblemError names the key, the value and the rule."""
-    from .model.settings import configured as check
-
-    return check(problem, changes)
+    return problem.configured(changes)
 
 
 def plan(problem: Problem, method: str | None = None, hooks: Hooks | None = None) -> Plan:

@@ -58,11 +58,11 @@ def _plotly_js() -> Path:
     return Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 
 
-def create_app(folder: Folder, host: str = "127.0.0.1", token: str | None = None, workers: int = 1) -> FastAPI:
+def create_app(folder: Folder, host: str = "127.0.0.1", token: str | None = None) -> FastAPI:
     """The application for folder, answering as host (and localhost); token: required of every
     request (cookie htc_token, header Authorization: Bearer, or ?token=) where given."""
     app = FastAPI(title="htc-plan serve", description=__doc__, version="1")
-    jobs = Jobs(workers)
+    jobs = Jobs()
     app.state.jobs, app.state.folder = jobs, folder
     hosts = {h.strip("[]").lower() for h in (*LOCAL, host)}
 

@@ -28,18 +28,17 @@ class Counts:
 
 @dataclass
 class Jobs:
-    """workers: solves at once (the rest wait their turn). One: the optimal planner keeps its
-    compiled functions and their evaluation buffers per problem structure in the process, shared
-    by every solve of that structure, and spreads one solve's evaluations over the cores itself;
-    two solves at once in one process would write into each other's buffers."""
+    """One solve at a time (the rest wait their turn): the optimal planner keeps its compiled
+    functions and their evaluation buffers per problem structure in the process, shared by every
+    solve of that structure, and spreads one solve's evaluations over the cores itself; two solves
+    at once in one process would write into each other's buffers."""
 
-    workers: int = 1
     counts: Counts = field(default_factory=Counts)
 
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
         self._latest: dict[str, int] = {}
-        self._turns = threading.Semaphore(self.workers)
+        self._turns = threading.Lock()
         self._kept: OrderedDict[str, Result] = OrderedDict()
 
     def plan(self, client: str | None, problem: Problem, method: str | None = None) -> tuple[str, Result]:
