@@ -1,7 +1,7 @@
 """htc-plan serve, measured: edit-to-updated-page latency in headless Chromium, the server's part
 of it (parse, plan, verify, serialise), a load test (8 users x 50 edits) and the page's weight.
 
-    python benchmarks/bench_serve.py [--edits 15] [--users 8] [--per-user 50]
+    python benchmarks/bench_serve.py [--edits 15] [--runs 7] [--users 8]
 """
 
 from __future__ import annotations
@@ -17,8 +17,6 @@ import tempfile
 import time
 from datetime import date
 from pathlib import Path
-
-import httpx
 
 from htc_plan.checks.verify import verify
 from htc_plan.planning import solve
@@ -88,26 +86,17 @@ def browser_latency(url: str, file: str, edits: int) -> tuple[list[float], int, 
     return out, first, per_update
 
 
-PROBLEM = ('name = "load"\n[demand]\nstart_g = [0.0, 0.0, 1.4]\n[[demand.gz]]\nlevel_g = 1.4\nhold_s = 1.0\n'
-           '[[demand.gz]]\nlevel_g = {level:.2f}\nonset_g_per_s = 2.0\nhold_s = 2.0\n[[demand.gx]]\n'
-           'level_g = {side:.2f}\nonset_g_per_s = 1.0\nhold_s = 2.0\n')
+def load(url: str, users: int) -> tuple[float, list[float], list[int]]:
+    """The load test's users (tests/test_serve_load.py: 50 edits each, every fifth followed at
+    once by the next, so that the first is abandoned) against url; wall time, latencies, statuses."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_serve_load import user
 
-
-def load(url: str, users: int, per_user: int) -> tuple[float, list[float], list[int]]:
     latencies: list[float] = []
     statuses: list[int] = []
 
-    async def user(k: int) -> None:
-        async with httpx.AsyncClient(base_url=url, timeout=300) as c:
-            for e in range(per_user):
-                start = time.perf_counter()
-                r = await c.post(f"/api/plan?client=u{k}",
-                                 content=PROBLEM.format(level=2.0 + 0.1 * ((k + e) % 30), side=0.05 * (e % 7)))
-                latencies.append(time.perf_counter() - start)
-                statuses.append(r.status_code)
-
     async def everyone() -> None:
-        await asyncio.gather(*(user(k) for k in range(users)))
+        await asyncio.gather(*(user(url, k, latencies, statuses) for k in range(users)))
 
     start = time.perf_counter()
     asyncio.run(everyone())
@@ -119,7 +108,6 @@ def main() -> None:
     ap.add_argument("--edits", type=int, default=15)
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--users", type=int, default=8)
-    ap.add_argument("--per-user", type=int, default=50)
     args = ap.parse_args()
     print(f"{date.today()} · {platform.machine()} · {platform.processor() or platform.system()} · python "
           f"{platform.python_version()}\n")
@@ -143,11 +131,11 @@ def main() -> None:
                 p50, p95, _ = quantiles(lat)
                 print(f"| {label} | {p50:.3f} | {p95:.3f} | {first / 1000:.0f} | {update / 1000:.0f} |", flush=True)
             before = json.loads(json.dumps(app.state.jobs.counts.__dict__))
-            wall, lat, statuses = load(url, args.users, args.per_user)
+            wall, lat, statuses = load(url, args.users)
             after = app.state.jobs.counts
         p50, p95, p99 = quantiles(lat)
         failed = sum(s not in (200, 409) for s in statuses)
-        print(f"\nload: {args.users} users x {args.per_user} edits = {len(statuses)} requests in {wall:.1f} s, "
+        print(f"\nload: {args.users} users x 50 edits = {len(statuses)} requests in {wall:.1f} s, "
               f"{len(statuses) / wall:.1f} requests/s; latency p50 {p50:.3f} s, p95 {p95:.3f} s, p99 {p99:.3f} s; "
               f"cancelled {after.cancelled - before['cancelled']}; failed {failed}")
     sys.exit(1 if failed else 0)
