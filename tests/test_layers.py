@@ -20,7 +20,7 @@ LAYERS = (
     ("output",),
     ("planning",),
     ("study", "serve", "follow"),
-    ("arguments", "cli", "__init__"),
+    ("arguments", "heap", "cli", "__init__"),
 )
 
 

@@ -281,6 +281,9 @@ def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good:
 
 def run() -> None:
     """The htc-plan command: exits with main's code."""
+    from .heap import keep_heap
+
+    keep_heap()
     sys.exit(main(sys.argv[1:]))
 
 
