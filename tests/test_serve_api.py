@@ -178,34 +178,40 @@ def test_a_planner_fault_is_a_result_and_the_server_goes_on(client, monkeypatch)
     assert client.post("/api/plan?method=analytic", content=SHORT.format(level=3.0)).status_code == 200
 
 
+def hold_at_the_second_iteration(monkeypatch, problem, until) -> None:
+    """The server's solves of problem wait at their second iteration (the first reported) until
+    until() is true (30 s at most): a solve surely still under way while a test looks at it, not
+    a race with the clock."""
+    from htc_plan.serve import jobs as jobs_module
+
+    solve = jobs_module.solve
+
+    def held(problem_, method, hooks):
+        waiting = [problem_ is problem]
+
+        def on_iteration(k, objective):
+            if waiting[0] and k >= 1:
+                waiting[0] = False
+                deadline = time.monotonic() + 30
+                while not until() and time.monotonic() < deadline:
+                    time.sleep(0.005)
+            hooks.on_iteration(k, objective)
+
+        return solve(problem_, method, Hooks(on_iteration=on_iteration))
+
+    monkeypatch.setattr(jobs_module, "solve", held)
+
+
 def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder, monkeypatch):
     """Two edits of one client: the first, still solving when the second arrives, stops at its
     next iteration (Cancelled), and only the second is planned; another client is not touched.
-    The first solve's first iteration waits until the second edit has been received, so that
-    the first is surely still solving then (not a race against the clock)."""
-    from htc_plan.serve import jobs as jobs_module
-
+    The first solve's second iteration waits until the second edit has been received."""
     jobs = Jobs()
     f = Folder.of(folder)
     slow = f.problem((folder / "paper-verification.toml").read_text(), "paper-verification.toml")
     quick = f.problem(SHORT.format(level=3.0), "short.toml")
     outcome: dict[str, object] = {}
-    solve = jobs_module.solve
-
-    def held_at_the_first_iteration(problem, method, hooks):
-        waiting = [problem is slow]
-
-        def on_iteration(k, objective):
-            if waiting[0]:
-                waiting[0] = False
-                deadline = time.monotonic() + 30
-                while jobs._latest.get("a") == 1 and time.monotonic() < deadline:
-                    time.sleep(0.005)
-            hooks.on_iteration(k, objective)
-
-        return solve(problem, method, Hooks(on_iteration=on_iteration))
-
-    monkeypatch.setattr(jobs_module, "solve", held_at_the_first_iteration)
+    hold_at_the_second_iteration(monkeypatch, slow, lambda: jobs._latest.get("a") != 1)
 
     def first() -> None:
         try:
@@ -226,3 +232,29 @@ def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder, monk
     assert isinstance(outcome["first"], Cancelled)
     assert second.success and other.success and jobs.result(other_id) is other
     assert jobs.counts.cancelled == 1 and jobs.counts.iterations_after_cancel <= 1
+
+
+def test_progress_shows_the_solver_at_work_and_then_nothing(folder, monkeypatch, client):
+    """While a client's solve runs, /api/progress says so with the solver's iteration; another
+    client has nothing in the planner; once planned, neither has."""
+    text = (folder / "paper-verification.toml").read_text()
+    jobs = client.app.state.jobs
+    seen: list[dict] = []
+    f = Folder.of(folder)
+    slow = f.problem(text, "paper-verification.toml")
+    hold_at_the_second_iteration(monkeypatch, slow, lambda: bool(seen))
+    done: dict[str, object] = {}
+    thread = threading.Thread(target=lambda: done.setdefault("result", jobs.plan("designer", slow)))
+    thread.start()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        now = client.get("/api/progress", params={"client": "designer"}).json()
+        if now["planning"] and now["iteration"] >= 0:
+            seen.append(now)
+            break
+        time.sleep(0.01)
+    assert client.get("/api/progress", params={"client": "someone-else"}).json() == {"planning": False}
+    thread.join(60)
+    assert seen and seen[0]["waiting"] is False and seen[0]["iteration"] == 0 and seen[0]["elapsed_s"] > 0
+    assert seen[0]["objective"] > 0 and done["result"][1].success
+    assert client.get("/api/progress", params={"client": "designer"}).json() == {"planning": False}

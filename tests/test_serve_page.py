@@ -27,6 +27,7 @@ def server(tmp_path_factory):
     folder = tmp_path_factory.mktemp("designer")
     for name in ("paper-verification.toml", "push-pull-banks.toml", "lateral-frazier.toml"):
         shutil.copy(PROBLEMS / name, folder / name)
+    shutil.copy(PROBLEMS.parent / "benchmarks" / "profiles" / "ten-minute-sequence.toml", folder)
     with Background(create_app(Folder.of(folder))) as url:
         yield url, folder
 
@@ -118,4 +119,20 @@ def test_the_machine_follows_the_cursor_and_a_compare_lists_every_planner(server
     page.wait_for_selector("[data-testid=compare-rows]", timeout=60_000)
     rows = page.locator("[data-testid=compare-rows] tr").all_inner_texts()
     assert [r.split()[0] for r in rows[1:]] == ["analytic", "limited", "optimal"]
+    assert not errors, errors
+
+
+@pytest.mark.slow
+def test_a_long_profile_shows_the_solvers_progress(server, browser):
+    """The ten-minute sequence (a ~1 s solve, longer on a loaded machine): while it is planned,
+    the status line names the solver's iteration; then the page updates."""
+    url, _ = server
+    page, errors, _ = opened(browser, url)
+    n = count(page)
+    page.select_option("[data-testid=problem-list]", "ten-minute-sequence.toml")
+    page.wait_for_function("(document.getElementById('status').textContent || '').includes('solver iteration')",
+                           timeout=60_000, polling=50)
+    assert int(page.get_attribute("[data-testid=status]", "data-iteration")) >= 0
+    updated(page, n)
+    assert page.inner_text("[data-testid=status]").startswith("planned in")
     assert not errors, errors

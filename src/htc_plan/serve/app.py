@@ -245,6 +245,11 @@ def create_app(folder: Folder, host: str = "127.0.0.1", token: str | None = None
             written += [out / "plan.csv", out / "summary.json", out / "report.html"]
         return JSONResponse({"saved": [str(p.relative_to(folder.root)) for p in written]})
 
+    @app.get("/api/progress", summary="A client's edit in the planner: waiting, or the solver's iteration")
+    def progress(client: str) -> dict[str, object]:
+        now = jobs.progress(client)
+        return {"planning": now is not None, **(now.as_dict() if now is not None else {})}
+
     @app.get("/api/status", summary="What the server has planned since it started")
     def status() -> dict[str, object]:
         return {"folder": folder.root.name, **asdict(jobs.counts)}

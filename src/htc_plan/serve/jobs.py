@@ -4,10 +4,12 @@ their files (plan.csv, summary.json, report.html)."""
 
 from __future__ import annotations
 
+import math
 import threading
+import time
 import uuid
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from ..model.problem import Problem
 from ..planners.base import Cancelled, Hooks
@@ -26,6 +28,24 @@ class Counts:
     failed: int = 0
 
 
+@dataclass(frozen=True)
+class Progress:
+    """A client's edit in the planner: waiting its turn, or solving (the solver's last iteration
+    and objective; -1 and nan before the first, and for planners that do not iterate)."""
+
+    edit: int
+    waiting: bool = True
+    iteration: int = -1
+    objective: float = math.nan
+    started: float = field(default_factory=time.perf_counter)  # s, time.perf_counter
+
+    def as_dict(self) -> dict[str, object]:
+        out = asdict(self)
+        out["elapsed_s"] = round(time.perf_counter() - out.pop("started"), 3)
+        out["objective"] = None if math.isnan(self.objective) else self.objective
+        return out
+
+
 @dataclass
 class Jobs:
     """One solve at a time (the rest wait their turn): the optimal planner keeps its compiled
@@ -40,6 +60,7 @@ class Jobs:
         self._latest: dict[str, int] = {}
         self._turns = threading.Lock()
         self._kept: OrderedDict[str, Result] = OrderedDict()
+        self._progress: dict[str, Progress] = {}
 
     def plan(self, client: str | None, problem: Problem, method: str | None = None) -> tuple[str, Result]:
         """Plan problem for client (None: a caller of its own, never superseded); raises Cancelled
@@ -48,6 +69,7 @@ class Jobs:
         with self._lock:
             mine = self._latest.get(client, 0) + 1
             self._latest[client] = mine
+            self._progress[client] = Progress(mine)
         stale = lambda: self._latest.get(client) != mine  # noqa: E731
 
         def on_iteration(k: int, objective: float) -> None:
@@ -55,11 +77,13 @@ class Jobs:
                 with self._lock:
                     self.counts.iterations_after_cancel += 1
                 raise Cancelled(f"edit {mine} of {client} was replaced")
+            self._report(client, mine, iteration=k, objective=objective)
 
         try:
             with self._turns:
                 if stale():
                     raise Cancelled(f"edit {mine} of {client} was replaced while waiting")
+                self._report(client, mine, waiting=False, started=time.perf_counter())
                 result = solve(problem, method, Hooks(on_iteration=on_iteration))
             if stale():
                 raise Cancelled(f"edit {mine} of {client} was replaced")
@@ -67,6 +91,10 @@ class Jobs:
             with self._lock:
                 self.counts.cancelled += 1
             raise
+        finally:
+            with self._lock:
+                if self._progress.get(client, Progress(0)).edit == mine:
+                    del self._progress[client]
         plan_id = uuid.uuid4().hex[:16]
         with self._lock:
             self.counts.planned += 1
@@ -75,6 +103,17 @@ class Jobs:
             while len(self._kept) > KEPT:
                 self._kept.popitem(last=False)
         return plan_id, result
+
+    def _report(self, client: str, edit: int, **changes: object) -> None:
+        with self._lock:
+            now = self._progress.get(client)
+            if now is not None and now.edit == edit:
+                self._progress[client] = replace(now, **changes)
+
+    def progress(self, client: str) -> Progress | None:
+        """The client's edit in the planner now, None where it has none there."""
+        with self._lock:
+            return self._progress.get(client)
 
     def result(self, plan_id: str) -> Result | None:
         with self._lock:

@@ -227,7 +227,12 @@ function showProblem(err) {
 async function plan() {
   const mine = ++sequence;
   const started = performance.now(), madeAt = editedAt || started;
-  const busy = setTimeout(() => { $("status").textContent = "planning…"; $("verdict").classList.add("busy"); }, 300);
+  let polling = null;
+  const busy = setTimeout(() => {
+    $("status").textContent = "planning…";
+    $("verdict").classList.add("busy");
+    polling = setInterval(() => showProgress(mine), 250);  // a long profile: the solver's progress
+  }, 300);
   const params = new URLSearchParams({ client, name: file });
   for (const l of limitsOf($("machine-limit").value)) params.append("machine_limit", l);
   let reply, data;
@@ -235,11 +240,11 @@ async function plan() {
     reply = await fetch(`/api/plan?${params}`, { method: "POST", body: toToml(doc), headers: { "Content-Type": "text/plain" } });
     data = await reply.json();
   } catch (e) {
-    clearTimeout(busy);
+    clearTimeout(busy); clearInterval(polling);
     if (mine === sequence) { $("error").textContent = `the server did not answer: ${e}`; $("error").hidden = false; }
     return;
   }
-  clearTimeout(busy);
+  clearTimeout(busy); clearInterval(polling);
   if (reply.status === 409 || mine !== sequence) return;  // a newer edit is on its way
   $("verdict").classList.remove("busy");
   clearMessages();
@@ -251,6 +256,16 @@ async function plan() {
   document.body.dataset.bytes = String(JSON.stringify(data).length);
   document.body.dataset.updates = String(updates);
   $("status").textContent = `planned in ${((performance.now() - started) / 1000).toFixed(2)} s`;
+}
+
+async function showProgress(mine) {
+  let now;
+  try { now = await (await fetch(`/api/progress?${new URLSearchParams({ client })}`)).json(); } catch (e) { return; }
+  if (mine !== sequence || !now.planning) return;
+  $("status").textContent = now.waiting ? `waiting for the planner (${now.elapsed_s.toFixed(1)} s)`
+    : now.iteration < 0 ? `planning… setting up (${now.elapsed_s.toFixed(1)} s)`
+    : `planning… solver iteration ${now.iteration}, objective ${now.objective.toPrecision(4)} (${now.elapsed_s.toFixed(1)} s)`;
+  $("status").dataset.iteration = String(now.iteration);
 }
 
 // --- the results -------------------------------------------------------------------------------------
