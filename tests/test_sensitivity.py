@@ -144,7 +144,8 @@ def test_machine_limit_changes_the_plan_and_is_recorded(short_csv, tmp_path, cap
     assert rec["now_objective"] == pytest.approx(a["solver"]["objective"], rel=1e-12)
 
 
-@pytest.mark.parametrize("arg, says", [("pitch.accel=3", "KEY one of"), ("pitch.acceleration=-1", "positive"),
+@pytest.mark.parametrize("arg, says", [("pitch.accel=3", "KEY one of"),
+                                       ("pitch.acceleration=-1", "must not be negative"),
                                        ("gz.max_g=0.5", "at-rest load"), ("pitch.jerk=fast", "must be a number")])
 def test_a_bad_machine_limit_exits_2_with_one_line(short_csv, tmp_path, capsys, arg, says):
     assert main(["plan", short_csv, "--machine-limit", arg, "--out", str(tmp_path / "x")]) == 2

@@ -32,11 +32,31 @@ def test_bad_assignments_name_the_rule(text, rule):
         parse_assignment(text, "--machine-limit")
 
 
-@pytest.mark.parametrize("key, value, rule", [("gz.max_g", 0.5, "at-rest load 1 g"), ("arm.length_m", 0.0, "above 0"),
-                                              ("roll.jerk", -1.0, "positive"), ("gx.onset", 0.0, "positive")])
+@pytest.mark.parametrize("key, value, rule", [("gz.max_g", 0.5, "at-rest load 1 g"),
+                                              ("arm.length_m", 0.0, "greater than 0"),
+                                              ("roll.jerk", -1.0, "greater than 0"),
+                                              ("gx.onset", 0.0, "greater than 0"),
+                                              ("arm.jerk", 1e300, "at most 100000"),
+                                              ("cabin.rate", 5e3, "at most 1000")])
 def test_impossible_machines_are_refused(key, value, rule):
     with pytest.raises(ProblemError, match=rule):
         machine_variant(default_machine(), [(key, value)], "--vary")
+
+
+def test_a_variant_is_checked_by_the_machine_files_rules():
+    """A range that is a point (min_g = max_g = 0) is refused on the command line as in a file,
+    by the same rule; the machine written as its file's contents reads back equal."""
+    from htc_plan.model.machine import machine_data, read_machine
+
+    with pytest.raises(ProblemError) as variant:
+        machine_variant(default_machine(), [("gx.min_g", 0.0), ("gx.max_g", 0.0)], "--machine-limit")
+    data = machine_data(default_machine())
+    data["gx"] = {**data["gx"], "min_g": 0.0, "max_g": 0.0}
+    with pytest.raises(ProblemError) as file:
+        read_machine(data, "m.toml")
+    assert variant.value.rule == file.value.rule == "must be greater than min_g (0)"
+    m = default_machine()
+    assert read_machine(machine_data(m), m.source, m.name) == m
 
 
 def test_many_values():

@@ -5,6 +5,7 @@ HTC-07 ships as package data and is the default machine.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -108,8 +109,49 @@ def find_machine(name: str, relative_to: Path | None = None, file: str = "", key
 def load_machine(path: Path, label: str | None = None) -> Machine:
     """Load and validate a machine file; raise ProblemError naming the first bad value."""
     path = Path(path)
-    file = label or str(path)
-    top = Table(file, read_toml(path))
+    return read_machine(read_toml(path), label or str(path), path.stem)
+
+
+def machine_data(machine: Machine) -> dict[str, object]:
+    """The machine as the contents of its file (what read_machine reads back to an equal machine;
+    a limit that is None is left out: unlimited)."""
+    def joint(j: JointLimits) -> dict[str, float]:
+        fields = {"max_speed_rad_per_s": j.max_speed, "min_angle_rad": j.min_angle, "max_angle_rad": j.max_angle,
+                  "max_acceleration_rad_per_s2": j.max_acceleration, "max_jerk_rad_per_s3": j.max_jerk}
+        return {k: v for k, v in fields.items() if v is not None}
+
+    cabin = {"max_rate_rad_per_s": machine.cabin.max_rate, "max_cross_coupled_rad_per_s2": machine.cabin.max_coupled}
+    return {"name": machine.name, "arm_length_m": machine.arm_length_m, "gravity_m_per_s2": machine.gravity_m_per_s2,
+            "points": {n: list(p) for n, p in machine.points},
+            **{j.name: joint(j) for j in machine.joints},
+            **{a.name: {"min_g": a.min_g, "max_g": a.max_g, "max_onset_g_per_s": a.max_onset} for a in machine.axes},
+            "cabin": {k: v for k, v in cabin.items() if v is not None}}
+
+
+def machine_toml(machine: Machine) -> str:
+    """The machine as a machine file's text (TOML; every number as Python writes it, which reads
+    back the same float)."""
+    data = machine_data(machine)
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if k not in tables]
+    for name, table in tables.items():
+        lines += ["", f"[{name}]", *(f"{k} = {_toml_value(v)}" for k, v in table.items())]
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: object) -> str:
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # a TOML basic string: JSON's escapes are TOML's
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(float(value))  # type: ignore[arg-type]
+
+
+def read_machine(data: dict[str, object], file: str, name: str = "machine") -> Machine:
+    """A machine from the contents of a machine file, every value checked by the file's rules;
+    ProblemError naming file, the first bad key, its value and the rule. name: where the file
+    has none."""
+    top = Table(file, data)
     top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", "points", "cabin", *JOINTS, *AXES])
     arm_length = top.number("arm_length_m", positive=True, high=1000.0)
     gravity = top.number("gravity_m_per_s2", 9.81, positive=True, high=1000.0)
@@ -158,7 +200,7 @@ def load_machine(path: Path, label: str | None = None) -> Machine:
     cabin = CabinLimits(*(cab.number(k, positive=True, high=1e3) if cab.has(k) else None
                           for k in ("max_rate_rad_per_s", "max_cross_coupled_rad_per_s2")))
     return Machine(
-        name=top.string("name", Path(path).stem),
+        name=top.string("name", name),
         arm_length_m=arm_length,
         gravity_m_per_s2=gravity,
         arm=joint("arm", angle_range=False, speed=True),

@@ -12,7 +12,7 @@ import math
 from dataclasses import replace
 
 from .errors import ProblemError
-from .machine import AXES, JOINTS, Machine
+from .machine import AXES, JOINTS, Machine, machine_data, read_machine
 
 # key -> (part of the machine, its field, unit, lowest, highest allowed value)
 _JOINT_FIELDS = {"acceleration": ("max_acceleration", "rad/s²"), "jerk": ("max_jerk", "rad/s³")}
@@ -27,38 +27,36 @@ def machine_keys() -> dict[str, str]:
     return keys
 
 
+def file_key(key: str) -> tuple[str | None, str]:
+    """Where a variant key is in a machine file: (its table, None for the top level; its key)."""
+    part, _, item = key.partition(".")
+    if key == "arm.length_m":
+        return None, "arm_length_m"
+    if part == "cabin":
+        return "cabin", {"rate": "max_rate_rad_per_s", "coupled": "max_cross_coupled_rad_per_s2"}[item]
+    if part in JOINTS:
+        return part, {"speed": "max_speed_rad_per_s", "acceleration": "max_acceleration_rad_per_s2",
+                      "jerk": "max_jerk_rad_per_s3"}[item]
+    return part, {"onset": "max_onset_g_per_s", "max_g": "max_g", "min_g": "min_g"}[item]
+
+
 def with_value(machine: Machine, key: str, value: float) -> Machine:
-    """The machine with `key` set to `value` (units of machine_keys()); ValueError names the rule."""
+    """The machine with `key` set to `value` (units of machine_keys()), checked by the machine
+    file's own rules (the machine is written as its file's contents, changed, and read again);
+    ValueError names the rule."""
     if key not in machine_keys():
         raise ValueError(f"the key must be one of {', '.join(machine_keys())}")
     if not math.isfinite(value):
         raise ValueError("the value must be a finite number")
-    part, _, item = key.partition(".")
     label = f"{machine.name} ({key}={value:g})"
-    if key == "arm.length_m":
-        if not 0.0 < value <= 1000.0:
-            raise ValueError("the arm length must be above 0 and at most 1000 m")
-        return replace(machine, arm_length_m=value, name=label)
-    if part == "cabin":
-        if value <= 0.0:
-            raise ValueError("a cabin limit must be positive")
-        field = {"rate": "max_rate", "coupled": "max_coupled"}[item]
-        return replace(machine, cabin=replace(machine.cabin, **{field: value}), name=label)
-    if part in JOINTS:
-        field = "max_speed" if item == "speed" else _JOINT_FIELDS[item][0]
-        if value < 0.0 or (value == 0.0 and item != "acceleration"):
-            raise ValueError("a joint limit must be positive")
-        joint = replace(getattr(machine, part), **{field: value})
-        return replace(machine, **{part: joint}, name=label)
-    axis = getattr(machine, part)
-    field = _AXIS_FIELDS[item][0]
-    new = replace(axis, **{field: value})
-    rest = 1.0 if part == "gz" else 0.0
-    if item == "onset" and value <= 0.0:
-        raise ValueError("an onset limit must be positive")
-    if item != "onset" and not new.min_g <= rest <= new.max_g:
-        raise ValueError(f"the range {new.min_g:g} .. {new.max_g:g} g must contain the at-rest load {rest:g} g")
-    return replace(machine, **{part: new}, name=label)
+    data = machine_data(machine)
+    table, name = file_key(key)
+    (data if table is None else data[table])[name] = value  # type: ignore[index]
+    data["name"] = label
+    try:
+        return replace(read_machine(data, label), source=machine.source)
+    except ProblemError as exc:
+        raise ValueError(exc.rule) from None
 
 
 def parse_assignment(text: str, option: str, many: bool = False) -> tuple[str, tuple[float, ...]]:
