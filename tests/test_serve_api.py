@@ -135,6 +135,27 @@ def test_a_saved_problem_planned_by_the_command_gives_the_plan_the_page_showed(c
     assert client.get(shown["links"]["plan.csv"]).content == (folder / "round" / "plan.csv").read_bytes()
 
 
+def test_a_saved_problem_with_changed_limits_round_trips(client, folder, tmp_path):
+    """Planned with machine limits changed on the page: the save writes the changed machine as a
+    machine file the problem names, so that the command plans the same plan.csv from the file
+    alone; summary.json (the link and the saved one) carries machine_variant."""
+    text = "# a designer's note\n" + SHORT.format(level=4.5)
+    limits = ["pitch.acceleration=5", "gz.onset=2.5"]
+    shown = client.post("/api/plan", params={"machine_limit": limits}, content=text).json()
+    plan_id = shown["links"]["plan.csv"].split("/")[3]
+    body = {"name": "weaker", "toml": text, "plan_id": plan_id, "machine_limit": limits}
+    r = client.post("/api/save", json=body)
+    assert r.status_code == 200 and "weaker.machine.toml" in r.json()["saved"]
+    saved = (folder / "weaker.toml").read_text()
+    assert saved.startswith('machine = "weaker.machine.toml"\n# a designer\'s note\n')
+    assert main(["plan", str(folder / "weaker.toml"), "--out", str(tmp_path / "again"), "--quiet"]) in (0, 1)
+    assert (tmp_path / "again" / "plan.csv").read_bytes() == client.get(shown["links"]["plan.csv"]).content
+    variant = {"pitch.acceleration": 5.0, "gz.onset": 2.5}
+    assert client.get(shown["links"]["summary.json"]).json()["machine_variant"] == variant
+    assert json.loads((folder / "weaker" / "summary.json").read_text())["machine_variant"] == variant
+    assert client.post("/api/save", json=body).status_code == 409  # the machine file is there too
+
+
 @pytest.mark.parametrize("host", ["evil.example", "127.0.0.1.nip.io", "localhost.evil.example:8765", ""])
 def test_a_foreign_host_header_is_refused(client, host):
     """DNS rebinding: a page elsewhere whose name resolves to 127.0.0.1 sends its own Host."""
@@ -156,6 +177,35 @@ def test_beyond_localhost_a_token_is_required(folder):
     page = c.get("/?token=s3cret")
     assert page.status_code == 200 and "htc_token" in page.headers.get("set-cookie", "")
     assert c.get("/api/problems").status_code == 200  # the cookie the page got
+
+
+def test_on_every_interface_any_host_name_with_the_token(folder):
+    """Bound to 0.0.0.0 the server is reached by its addresses on each network (names it cannot
+    know): any Host header, the token required; a token that is not ASCII is refused, not a fault."""
+    c = TestClient(create_app(Folder.of(folder), host="0.0.0.0", token="s3cret"), base_url="http://0.0.0.0:8765")
+    for host in ("192.168.1.5:8765", "centrifuge-lab.local:8765"):
+        assert c.get("/api/problems", headers={"host": host, "authorization": "Bearer s3cret"}).status_code == 200
+        assert c.get("/api/problems", headers={"host": host}).status_code == 403
+    assert c.get("/api/problems", params={"token": "sécret"}).status_code == 403
+
+
+def test_a_named_host_answers_as_itself_only(folder):
+    c = TestClient(create_app(Folder.of(folder), host="10.0.0.7", token="s3cret"), base_url="http://10.0.0.7:8765")
+    ok = {"authorization": "Bearer s3cret"}
+    assert c.get("/api/problems", headers={**ok, "host": "10.0.0.7:8765"}).status_code == 200
+    r = c.get("/api/problems", headers={**ok, "host": "rebound.example:8765"})
+    assert r.status_code == 403 and "rebound.example" in r.json()["error"]
+
+
+def test_a_save_refused_for_one_file_writes_none(client, folder):
+    """The plan's files are there already: 409, and the problem's TOML is not written either."""
+    text = SHORT.format(level=3.0)
+    plan_id = client.post("/api/plan", content=text).json()["links"]["plan.csv"].split("/")[-2]
+    (folder / "fresh").mkdir()
+    (folder / "fresh" / "plan.csv").write_text("kept\n")
+    r = client.post("/api/save", json={"name": "fresh", "toml": text, "plan_id": plan_id})
+    assert r.status_code == 409 and "fresh/plan.csv" in r.json()["error"]
+    assert not (folder / "fresh.toml").exists() and (folder / "fresh" / "plan.csv").read_text() == "kept\n"
 
 
 def test_caps_on_the_body_and_the_profile(client):
@@ -258,3 +308,11 @@ def test_progress_shows_the_solver_at_work_and_then_nothing(folder, monkeypatch,
     assert seen and seen[0]["waiting"] is False and seen[0]["iteration"] == 0 and seen[0]["elapsed_s"] > 0
     assert seen[0]["objective"] > 0 and done["result"][1].success
     assert client.get("/api/progress", params={"client": "designer"}).json() == {"planning": False}
+
+
+def test_naming_the_machine_replaces_the_top_level_key_only():
+    from htc_plan.serve.app import naming_machine
+
+    text = 'name = "a"\nmachine  = "old.toml"\n[demand]\nstart_g = [0.0, 0.0, 1.0]\n'
+    assert naming_machine(text, "new.toml") == 'name = "a"\nmachine = "new.toml"\n[demand]\nstart_g = [0.0, 0.0, 1.0]\n'
+    assert naming_machine('[demand]\nmachine = 1\n', "m.toml") == 'machine = "m.toml"\n[demand]\nmachine = 1\n'

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hmac
 import json
+import re
 import tomllib
 from dataclasses import asdict, replace
 from importlib import resources
@@ -20,6 +21,7 @@ from fastapi.staticfiles import StaticFiles
 
 from ..checks.diagnose import diagnose
 from ..model.errors import ProblemError
+from ..model.machine import machine_data, machine_toml
 from ..model.problem import PLANNERS, Problem
 from ..model.settings import form
 from ..model.variants import machine_variant, parse_assignment
@@ -27,12 +29,13 @@ from ..output.files import jsonable
 from ..output.verdict import demand_verdict
 from ..planners.base import Cancelled
 from .folder import Exists, Folder, Refused
-from .jobs import Jobs
+from .jobs import KEPT, Jobs
 from .payload import encoded
 
 MAX_BODY = 256 * 1024  # bytes of a request body (a problem TOML is a few kB)
 MAX_SAMPLES = 250_000  # samples of a profile (duration × output rate): 20 min at 200 Hz
 LOCAL = ("127.0.0.1", "localhost", "::1")
+WILDCARDS = ("0.0.0.0", "::")  # bind addresses meaning every interface
 METHODS = [str(m) for m in PLANNERS]
 STATIC = Path(str(resources.files("htc_plan") / "serve" / "static"))
 
@@ -52,6 +55,21 @@ def _bare_host(header: str) -> str:
     return header.rsplit(":", 1)[0] if header.count(":") == 1 else header
 
 
+def naming_machine(text: str, machine_file: str) -> str:
+    """A problem TOML's text with its top-level `machine` set to machine_file (the line replaced,
+    or put first where there is none)."""
+    lines = text.splitlines()
+    top = next((i for i, line in enumerate(lines) if line.lstrip().startswith("[")), len(lines))
+    line = f"machine = {json.dumps(machine_file)}"
+    for i in range(top):
+        if re.match(r"\s*machine\s*=", lines[i]):
+            lines[i] = line
+            break
+    else:
+        lines.insert(0, line)
+    return "\n".join(lines) + "\n"
+
+
 def _plotly_js() -> Path:
     import plotly
 
@@ -64,18 +82,22 @@ def create_app(folder: Folder, host: str = "127.0.0.1", token: str | None = None
     app = FastAPI(title="htc-plan serve", description=__doc__, version="1")
     jobs = Jobs()
     app.state.jobs, app.state.folder = jobs, folder
+    variants: dict[str, dict[str, object]] = {}  # plan id -> its machine_variant, while the plan is kept
     hosts = {h.strip("[]").lower() for h in (*LOCAL, host)}
+    # bound to every interface, the server is reached by names it cannot know (its addresses on
+    # each network): there the token, which a rebinding page does not have, is what guards it
+    any_host = host.strip("[]") in WILDCARDS and token is not None
 
     @app.middleware("http")
     async def guard(request: Request, call_next):  # noqa: ANN001, ANN202
         name = (request.headers.get("host") or "").lower()
-        if _bare_host(name) not in hosts:
+        if not any_host and _bare_host(name) not in hosts:
             known = ", ".join(sorted(hosts))
             return _error(403, f"the Host header {name!r} is not one this server answers as ({known})")
         if token is not None:
             given = (request.cookies.get("htc_token") or request.query_params.get("token")
                      or request.headers.get("authorization", "").removeprefix("Bearer ").strip())
-            if not hmac.compare_digest(given or "", token):
+            if not hmac.compare_digest((given or "").encode(), token.encode()):
                 return _error(403, "this server needs its token (printed when it started): open the URL with ?token=")
         size = request.headers.get("content-length")
         if size is not None and size.isdigit() and int(size) > MAX_BODY:
@@ -181,6 +203,10 @@ def create_app(folder: Folder, host: str = "127.0.0.1", token: str | None = None
         except Cancelled as exc:
             return _error(409, f"abandoned: {exc}", cancelled=True)
         variant = {k: v[0] for k, v in (parse_assignment(t, "machine_limit") for t in machine_limit)}
+        if variant:  # summary.json's machine_variant, for the plan's files
+            variants[plan_id] = {"machine_variant": variant}
+            for gone in [k for k in variants if jobs.result(k) is None]:
+                del variants[gone]
         return Response(encoded(result, plan_id, {"machine_variant": variant} if variant else None),
                         media_type="application/json")
 
@@ -196,14 +222,15 @@ def create_app(folder: Folder, host: str = "127.0.0.1", token: str | None = None
     def plan_file(plan_id: str, file: str) -> Response:
         result = jobs.result(plan_id)
         if result is None:
-            return _error(404, f"no plan {plan_id!r} here (plans are kept for the last {64} edits)")
+            return _error(404, f"no plan {plan_id!r} here (plans are kept for the last {KEPT} edits)")
         if file == "plan.csv":
             from ..model.plan import extra_columns
 
             parts = result.plan.csv_parts(extra_columns(result.plan, result.problem.machine))
             return Response(b"".join(parts), media_type="text/csv")
         if file == "summary.json":
-            return Response(json.dumps(jsonable(result.summary()), indent=2, allow_nan=False) + "\n",
+            info = result.summary(**variants.get(plan_id, {}))
+            return Response(json.dumps(jsonable(info), indent=2, allow_nan=False) + "\n",
                             media_type="application/json")
         if file == "report.html":
             from ..output.bundle import report_files
@@ -223,22 +250,33 @@ def create_app(folder: Folder, host: str = "127.0.0.1", token: str | None = None
         except (ValueError, KeyError, TypeError):
             return _error(422, "the body must be JSON with name and toml")
         overwrite = bool(data.get("overwrite", False))
+        limits = [str(t) for t in data.get("machine_limit") or []]
         stem = name.removesuffix(".toml")
-        folder.problem(text, f"{stem}.toml")  # a problem that loads, or 422 naming what is wrong
-        written = [folder.save(stem, text, overwrite, ".toml")]
+        planned = problem_of(text, f"{stem}.toml", limits)  # a problem that loads, or 422 naming what is wrong
         plan_id = data.get("plan_id")
-        if plan_id:
-            result = jobs.result(str(plan_id))
-            if result is None:
-                return _error(404, f"no plan {plan_id!r} here to save")
+        result = jobs.result(str(plan_id)) if plan_id else None
+        if plan_id and result is None:
+            return _error(404, f"no plan {plan_id!r} here to save")
+        out = folder.inside(stem)
+        machine_file = folder.inside(f"{stem}.machine", ".toml") if limits else None
+        if not overwrite:  # everything checked before anything is written
+            for there in [folder.inside(stem, ".toml"), *([out / "plan.csv"] if result else []),
+                          *([machine_file] if machine_file else [])]:
+                if there.exists():
+                    raise Exists(f"{there.relative_to(folder.root)} is there already")
+        written = []
+        if machine_file is not None:  # the changed limits as a machine file the problem names
+            written.append(folder.save(machine_file.name, machine_toml(planned.machine), overwrite))
+            text = naming_machine(text, machine_file.name)
+            if machine_data(folder.problem(text, f"{stem}.toml").machine) != machine_data(planned.machine):
+                raise RuntimeError("the saved machine file does not read back as the machine planned on")
+        written.append(folder.save(stem, text, overwrite, ".toml"))
+        if result is not None:
             from ..output.bundle import report_files
             from ..output.files import write_outputs
 
-            out = folder.inside(stem)
-            if (out / "plan.csv").exists() and not overwrite:
-                raise Exists(f"{stem}/plan.csv is there already")
             out.mkdir(exist_ok=True)
-            info = result.summary()
+            info = result.summary(**variants.get(str(plan_id), {}))
             write_outputs(out, result.plan, info, True, result.problem.machine)
             _, html = report_files(jsonable(info), result.plan, result.verification, result.problem.machine)
             (out / "report.html").write_text(html, encoding="utf-8")

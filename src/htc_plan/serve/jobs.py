@@ -15,7 +15,7 @@ from ..model.problem import Problem
 from ..planners.base import Cancelled, Hooks
 from ..planning import Result, solve
 
-KEPT = 64  # results kept for their files (the oldest dropped first)
+KEPT = 16  # results kept for their files (the oldest dropped first; a long profile's is ~15 MB)
 
 
 @dataclass

@@ -10,17 +10,18 @@ from pathlib import Path
 
 from .app import LOCAL, create_app
 from .folder import Folder
+from .jobs import Jobs
 
 
-def warm_up(folder: Folder) -> None:
-    """Plan a small problem once, so that the first edit does not pay for the solver's set-up."""
+def warm_up(folder: Folder, jobs: Jobs) -> None:
+    """Plan a small problem once, in its turn like any edit, so that the first edit does not pay
+    for the solver's set-up."""
     from ..model.problem import load_problem
-    from ..planning import solve
 
     text = ('name = "warm-up"\n[demand]\nstart_g = [0.0, 0.0, 1.4]\n[[demand.gz]]\nlevel_g = 2.0\n'
             'onset_g_per_s = 1.0\nhold_s = 1.0\n')
     try:
-        solve(load_problem(folder.root / "warm-up.toml", text))
+        jobs.plan(None, load_problem(folder.root / "warm-up.toml", text))
     except Exception:  # noqa: BLE001 - a warm-up that fails costs the first edit its time, nothing more
         pass
 
@@ -37,7 +38,7 @@ def serve(folder: str | Path | None, host: str = "127.0.0.1", port: int = 8765, 
     url = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
     printer(f"htc-plan serve: {where.root}\n  open {url}\n  the HTTP API: http://{shown}:{port}/docs\n"
             "  Ctrl-C stops it")
-    threading.Thread(target=warm_up, args=(where,), daemon=True).start()
+    threading.Thread(target=warm_up, args=(where, app.state.jobs), daemon=True).start()
     if open_page:
         threading.Timer(1.0, webbrowser.open, args=(url,)).start()
     config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False)

@@ -538,7 +538,8 @@ async function openProblem(name) {
 
 async function save(overwrite = false) {
   const name = $("save-name").value.trim();
-  const body = JSON.stringify({ name, toml: toToml(doc), plan_id: last ? last.links["plan.csv"].split("/")[3] : null, overwrite });
+  const body = JSON.stringify({ name, toml: toToml(doc), plan_id: last ? last.links["plan.csv"].split("/")[3] : null,
+    machine_limit: limitsOf($("machine-limit").value), overwrite });
   const r = await fetch("/api/save", { method: "POST", body, headers: { "Content-Type": "application/json" } });
   const data = await r.json();
   if (r.status === 409 && !overwrite) {
