@@ -19,7 +19,7 @@ LAYERS = (
     ("optimal",),
     ("output",),
     ("planning",),
-    ("study", "serve", "follow"),
+    ("study", "serve"),
     ("arguments", "heap", "cli", "__init__"),
 )
 

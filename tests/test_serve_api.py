@@ -316,3 +316,35 @@ def test_naming_the_machine_replaces_the_top_level_key_only():
     text = 'name = "a"\nmachine  = "old.toml"\n[demand]\nstart_g = [0.0, 0.0, 1.0]\n'
     assert naming_machine(text, "new.toml") == 'name = "a"\nmachine = "new.toml"\n[demand]\nstart_g = [0.0, 0.0, 1.0]\n'
     assert naming_machine('[demand]\nmachine = 1\n', "m.toml") == 'machine = "m.toml"\n[demand]\nmachine = 1\n'
+
+
+def test_a_stale_ipopt_solve_is_abandoned_too(folder, monkeypatch):
+    """The same under IPOPT (the planner's solver = "ipopt"): casadi would turn the hook's
+    exception into a failed solve and the planner would try its next guess; instead the solve
+    stops at that iteration and the edit is Cancelled, its iterations after the cancel at most one."""
+    from htc_plan.planners.base import Cancelled
+
+    jobs = Jobs()
+    f = Folder.of(folder)
+    text = (folder / "paper-verification.toml").read_text()
+    slow = f.problem(text.replace("[planner]", '[planner]\nsolver = "ipopt"') if "[planner]" in text
+                     else text + '\n[planner]\nsolver = "ipopt"\n', "paper-verification.toml")
+    assert str(slow.settings.solver) == "ipopt"
+    hold_at_the_second_iteration(monkeypatch, slow, lambda: jobs._latest.get("a") != 1)
+    outcome: dict[str, object] = {}
+
+    def first() -> None:
+        try:
+            outcome["first"] = jobs.plan("a", slow)
+        except Exception as exc:  # noqa: BLE001
+            outcome["first"] = exc
+
+    thread = threading.Thread(target=first)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while "a" not in jobs._latest and time.monotonic() < deadline:
+        time.sleep(0.005)
+    _, second = jobs.plan("a", f.problem(SHORT.format(level=3.0), "short.toml"))
+    thread.join(60)
+    assert isinstance(outcome["first"], Cancelled), outcome["first"]
+    assert second.success and jobs.counts.cancelled == 1 and jobs.counts.iterations_after_cancel == 1

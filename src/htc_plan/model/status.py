@@ -34,7 +34,7 @@ class SolverStatus(StrEnum):
         (0 converged; 1 either its iteration limit, when iter_count reached max_iter, or a line
         search that failed, as fatrop has no restoration phase: FatropAlg::optimize)."""
         raw = stats.get("return_status")
-        if isinstance(raw, str) and raw in SolverStatus._value2member_map_:
+        if isinstance(raw, str) and raw in KNOWN:
             return SolverStatus(raw)
         if stats.get("success"):
             return SolverStatus.SUCCEEDED
@@ -63,3 +63,6 @@ _FAILURES = {
     SolverStatus.REGULARISATION_FAILED:
         "the solver did not converge: its Newton matrix could not be made positive definite",
 }
+
+
+KNOWN = frozenset(str(s) for s in SolverStatus)  # the statuses' spellings (the solvers' own among them)

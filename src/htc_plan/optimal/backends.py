@@ -102,6 +102,7 @@ class _Iterations(ca.Callback):
         self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": npar, "lam_p": npar, "f": 1}
         self.listener: Callable[[int, float], None] | None = None
         self.count = 0
+        self.raised: Exception | None = None  # what the listener raised (casadi would swallow it)
         self.construct("iterations", {})
 
     def get_n_in(self) -> int:
@@ -120,9 +121,16 @@ class _Iterations(ca.Callback):
         return ca.Sparsity.dense(self.sizes.get(ca.nlpsol_out(i), 0), 1)
 
     def eval(self, arg: list) -> list:  # noqa: ANN001
+        """0: go on; 1 (the listener raised, e.g. Cancelled): the solver is asked to stop here, and
+        the exception is raised again once it has (casadi turns an exception in a callback into a
+        failed solve, which would start the next attempt)."""
         self.count += 1
         if self.listener is not None:
-            self.listener(self.count, float(arg[ca.nlpsol_out().index("f")]))
+            try:
+                self.listener(self.count, float(arg[ca.nlpsol_out().index("f")]))
+            except Exception as exc:  # noqa: BLE001 - kept and raised after the solve
+                self.raised = exc
+                return [1]
         return [0]
 
 
@@ -167,15 +175,18 @@ class _Nlpsol:
                  ubg: np.ndarray) -> NlpResult:
         start = time.perf_counter()
         if self.hook is not None:
-            self.hook.count, self.hook.listener = 0, task.on_iteration
+            self.hook.count, self.hook.listener, self.hook.raised = 0, task.on_iteration, None
         try:
             with quiet(not self.verbose), _interruptible() as interrupted:
                 res = self.fn(x0=w0, p=task.par.ravel(), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         finally:
+            raised = self.hook.raised if self.hook is not None else None
             if self.hook is not None:
-                self.hook.count, self.hook.listener = 0, None
+                self.hook.count, self.hook.listener, self.hook.raised = 0, None, None
         if interrupted:  # casadi turns Ctrl-C into a failed solve; make it an interrupt again
             raise KeyboardInterrupt
+        if raised is not None:  # the iteration listener's exception (a replaced edit's Cancelled)
+            raise raised
         stats = dict(self.fn.stats())
         status = SolverStatus.of(stats, self.max_iter)
         return NlpResult(np.asarray(res["x"]).ravel(), float(res["f"]), status, int(stats.get("iter_count", 0) or 0),

@@ -13,7 +13,7 @@ from plotly.subplots import make_subplots
 from ..checks.verify import Verification
 from ..model.machine import AXES, Machine
 from ..model.plan import Plan
-from .plotstyle import CLIP, ERROR_MIN_G, G_MIN_SPAN, LABELS, View, excursions, limit_text, spans, view
+from .plotstyle import CLIP, ERROR_MIN_G, G_MIN_SPAN, LABELS, YRange, excursions, limit_text, spans, view
 
 ERROR_FLOOR_G = 1e-3  # the compare figure's log error scale starts here
 THIN_TOL = 2e-3     # a thinned trace departs from the plan by at most this fraction of its panel's height
@@ -53,7 +53,7 @@ def thin(t: np.ndarray, x: np.ndarray, tol: float) -> np.ndarray:
     return np.unique(keep)
 
 
-def shared_samples(t: np.ndarray, shapes: list[np.ndarray], v: View) -> np.ndarray:
+def shared_samples(t: np.ndarray, shapes: list[np.ndarray], v: YRange) -> np.ndarray:
     """The samples a panel keeps: the union of each of its traces' thinned samples and BACKBONE
     evenly spaced ones, the same for every trace of the panel, so that hovering at any time reads
     every trace at one true sample (none interpolated) and a long hold still answers a hover."""
@@ -90,7 +90,7 @@ class _Figure:
         self.seen.add(group)
         self.fig.add_trace(trace, row=row, col=col)
 
-    def panel(self, t: np.ndarray, v: View, label: str, row: int, col: int = 1,
+    def panel(self, t: np.ndarray, v: YRange, label: str, row: int, col: int = 1,
               limits: tuple[float | None, float | None, str] | None = None,
               windows: tuple[tuple[float, float], ...] = ()) -> None:
         """The panel's range, its limit lines and its violated stretches."""
@@ -113,7 +113,7 @@ class _Figure:
                                 line={"width": 0}, name="violated", legendgroup="violated", hoverinfo="skip"),
                      row, col)
 
-    def off_scale(self, t: np.ndarray, x: np.ndarray, v: View, unit: str, row: int, col: int = 1,
+    def off_scale(self, t: np.ndarray, x: np.ndarray, v: YRange, unit: str, row: int, col: int = 1,
                   color: str = COLORS["off"]) -> None:
         ex = excursions(t, x, v)
         if ex:
@@ -246,7 +246,7 @@ def compare_figure(plans: dict[str, Plan], machine: Machine) -> go.Figure:
         f.panel(t, v, "g", i + 1)
     errs = {m: np.linalg.norm(p.g - p.g_ref, axis=1) for m, p in plans.items()}
     top = np.log10(2 * max(ERROR_MIN_G, *(float(e.max()) for e in errs.values())))
-    v = View(np.log10(ERROR_FLOOR_G), top, False)  # log scale: 0.07 g beside 1.6 g
+    v = YRange(np.log10(ERROR_FLOOR_G), top, False)  # log scale: 0.07 g beside 1.6 g
     shown = {m: np.maximum(e, ERROR_FLOOR_G) for m, e in errs.items()}
     idx = shared_samples(t, [np.log10(y) for y in shown.values()], v)  # thinned as drawn
     for m, y in shown.items():

@@ -24,7 +24,7 @@ from .plotstyle import (
     LABELS,
     LIMIT,
     METHOD_COLORS,
-    View,
+    YRange,
     fmt,
     legend_outside,
     limit_lines,
@@ -229,7 +229,7 @@ def timeline_figure(plan: Plan, verification: Verification) -> Figure:
     return fig
 
 
-def _around(every: np.ndarray) -> View:
+def _around(every: np.ndarray) -> YRange:
     """A view of the values that last (0.5 % to 99.5 % of the samples, with half that span, at least
     G_MIN_SPAN, of margin): a point far off the gimbal centre on a plan that breaks the gimbals'
     limits may feel thousands of g for a sample, which then lies off scale."""
@@ -237,7 +237,7 @@ def _around(every: np.ndarray) -> View:
     m = 0.5 * max(G_MIN_SPAN, b - a)
     lo, hi = max(float(every.min()), a - m), min(float(every.max()), b + m)
     v = view(np.array([lo, hi]), min_span=G_MIN_SPAN, clip=None)
-    return View(v.lo, v.hi, lo > every.min() or hi < every.max())
+    return YRange(v.lo, v.hi, lo > every.min() or hi < every.max())
 
 
 def body_figure(plan: Plan, machine: Machine) -> Figure:

@@ -30,7 +30,7 @@ OFF_SCALE = {"color": "tab:red", "markersize": 6, "linestyle": "none", "clip_on"
 
 
 @dataclass(frozen=True)
-class View:
+class YRange:
     """A panel's vertical range (lo, hi) and whether values beyond it were cut off."""
 
     lo: float
@@ -43,7 +43,7 @@ def _finite(*values: float | None) -> list[float]:
 
 
 def view(x: np.ndarray, low: float | None = None, high: float | None = None, *, keep_limits: bool = True,
-         min_span: float = 0.0, symmetric: bool = False, clip: float | None = CLIP) -> View:
+         min_span: float = 0.0, symmetric: bool = False, clip: float | None = CLIP) -> YRange:
     """The view of values x with limits low/high: the data, padded; the finite limits kept in view
     (keep_limits; else only once the data reach NEAR of them); at least min_span tall (symmetric:
     about 0); never wider than clip × the larger limit, so that limits stay readable beside a plan
@@ -68,10 +68,10 @@ def view(x: np.ndarray, low: float | None = None, high: float | None = None, *, 
         mid = (hi + lo) / 2
         lo, hi = mid - min_span / 2, mid + min_span / 2
     pad = 0.06 * max(hi - lo, 1e-9)
-    return View(lo - pad, hi + pad, clipped)
+    return YRange(lo - pad, hi + pad, clipped)
 
 
-def excursions(t: np.ndarray, x: np.ndarray, v: View) -> list[tuple[float, float]]:
+def excursions(t: np.ndarray, x: np.ndarray, v: YRange) -> list[tuple[float, float]]:
     """One (time, value) per stretch where x leaves the view: its extreme value."""
     out = []
     for mask in (x > v.hi, x < v.lo):
@@ -111,7 +111,7 @@ def fmt(x: float) -> str:
 
 # matplotlib helpers (they take an Axes; matplotlib is imported by plots.py, not here)
 
-def limit_lines(ax, low: float | None, high: float | None, unit: str, v: View, what: str = "limit") -> None:  # noqa: ANN001
+def limit_lines(ax, low: float | None, high: float | None, unit: str, v: YRange, what: str = "limit") -> None:  # noqa: ANN001
     """Dashed lines at the limits in view; the legend names the limit, and says so when it lies
     off scale."""
     text = limit_text(low, high, unit)
@@ -130,7 +130,7 @@ def shade(ax, windows: tuple[tuple[float, float], ...], t0: float, t1: float, la
         ax.axvspan(a, a + w, label=label if i == 0 else None, **VIOLATED)
 
 
-def mark_off_scale(ax, t: np.ndarray, x: np.ndarray, v: View, unit: str, color: str = "tab:red",  # noqa: ANN001
+def mark_off_scale(ax, t: np.ndarray, x: np.ndarray, v: YRange, unit: str, color: str = "tab:red",  # noqa: ANN001
                    label: bool = True) -> None:
     """A triangle at the edge of the view where the motion leaves it, and the legend names the
     largest value reached."""

@@ -101,7 +101,7 @@ def solve_analytic(problem: Problem, hooks: Hooks | None = None) -> Planned:
     start = time.perf_counter()
     plan = analytic_motion(problem)
     message = f"marched {len(plan.t)} samples, arm offsets by '{problem.settings.arm_offset}'"
-    return judged(plan, problem.machine, message, len(plan.t), time.perf_counter() - start)
+    return reported(plan, problem.machine, message, len(plan.t), time.perf_counter() - start)
 
 
 def plan_analytic(problem: Problem, hooks: Hooks | None = None) -> Plan:
@@ -109,7 +109,7 @@ def plan_analytic(problem: Problem, hooks: Hooks | None = None) -> Plan:
     return solve_analytic(problem, hooks).plan
 
 
-def judged(plan: Plan, machine: Machine, message: str, steps: int, seconds: float,
+def reported(plan: Plan, machine: Machine, message: str, steps: int, seconds: float,
            extra: dict[str, object] | None = None) -> Planned:
     """A marching planner's plan with its report, successful only if it keeps every limit, and
     the verification that says so."""

@@ -47,7 +47,7 @@ from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ru
 from ..model.machine import Machine
 from ..model.plan import Plan, make_plan
 from ..model.problem import Method, Problem
-from .analytic import analytic_motion, judged
+from .analytic import analytic_motion, reported
 from .base import Hooks, Planned
 from .braking import State, advance, reach, run, stop_extent, stop_phases
 
@@ -294,7 +294,7 @@ def solve_limited(problem: Problem, hooks: Hooks | None = None) -> Planned:
                      problem.point_m)
     extra = {"fallback_steps": declined, "braking_steps": braked,
              "locked_joints": [j for j in range(3) if j not in free]}
-    return judged(plan, m, message, n - 1, time.perf_counter() - start, extra)
+    return reported(plan, m, message, n - 1, time.perf_counter() - start, extra)
 
 
 def plan_limited(problem: Problem, hooks: Hooks | None = None) -> Plan:

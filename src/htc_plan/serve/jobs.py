@@ -29,7 +29,7 @@ class Counts:
 
 
 @dataclass(frozen=True)
-class Progress:
+class EditProgress:
     """A client's edit in the planner: waiting its turn, or solving (the solver's last iteration
     and objective; -1 and nan before the first, and for planners that do not iterate)."""
 
@@ -60,7 +60,7 @@ class Jobs:
         self._latest: dict[str, int] = {}
         self._turns = threading.Lock()
         self._kept: OrderedDict[str, Result] = OrderedDict()
-        self._progress: dict[str, Progress] = {}
+        self._progress: dict[str, EditProgress] = {}
 
     def plan(self, client: str | None, problem: Problem, method: str | None = None) -> tuple[str, Result]:
         """Plan problem for client (None: a caller of its own, never superseded); raises Cancelled
@@ -69,7 +69,7 @@ class Jobs:
         with self._lock:
             mine = self._latest.get(client, 0) + 1
             self._latest[client] = mine
-            self._progress[client] = Progress(mine)
+            self._progress[client] = EditProgress(mine)
         stale = lambda: self._latest.get(client) != mine  # noqa: E731
 
         def on_iteration(k: int, objective: float) -> None:
@@ -93,7 +93,7 @@ class Jobs:
             raise
         finally:
             with self._lock:
-                if self._progress.get(client, Progress(0)).edit == mine:
+                if self._progress.get(client, EditProgress(0)).edit == mine:
                     del self._progress[client]
         plan_id = uuid.uuid4().hex[:16]
         with self._lock:
@@ -110,7 +110,7 @@ class Jobs:
             if now is not None and now.edit == edit:
                 self._progress[client] = replace(now, **changes)
 
-    def progress(self, client: str) -> Progress | None:
+    def progress(self, client: str) -> EditProgress | None:
         """The client's edit in the planner now, None where it has none there."""
         with self._lock:
             return self._progress.get(client)
