@@ -258,3 +258,13 @@ def test_the_seat_back_angle_is_reported(tmp_path, capsys):
                  "--force"]) == 1  # the analytic plan breaks the gimbal limits
     assert "seat reclined 65°" in capsys.readouterr().out
     assert json.loads((tmp_path / "summary.json").read_text())["demand"]["seat_back_deg"] == 65.0
+
+
+def test_the_command_exits_normally():
+    """The htc-plan command ends as a Python program does: its exit code, and atexit handlers
+    run (a plugin's, a coverage tool's), after the output is flushed."""
+    problem = Path(__file__).resolve().parent.parent / "problems" / "paper-verification.toml"
+    code = ("import atexit, sys\natexit.register(lambda: print('atexit ran'))\n"
+            f"sys.argv = ['htc-plan', 'check', {str(problem)!r}]\nfrom htc_plan.cli import run\nrun()\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.rstrip().endswith("atexit ran") and "feasible" in done.stdout

@@ -280,11 +280,17 @@ def _write_outputs(out: Path, plan: Plan, info: dict[str, object], replace_good:
 
 
 def run() -> None:
-    """The htc-plan command: exits with main's code."""
+    """The htc-plan command: exits with main's code. It exits normally (atexit handlers run, the
+    streams are flushed); gc.freeze() only spares the interpreter's last collection the objects
+    still alive then, which the system frees with the process (~15 ms of every command)."""
+    import gc
+
     from .heap import keep_heap
 
     keep_heap()
-    sys.exit(main(sys.argv[1:]))
+    code = main(sys.argv[1:])
+    gc.freeze()
+    sys.exit(code)
 
 
 if __name__ == "__main__":
