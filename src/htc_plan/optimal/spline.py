@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -46,23 +47,40 @@ def coefficient_scale(m: Machine) -> np.ndarray:
     return np.array([s.psi_d, s.phi, s.theta])
 
 
-def _cubic(c0: ca.SX, c1: ca.SX, c2: ca.SX, h: ca.SX) -> list[ca.SX]:
-    """Value, rate and acceleration at a knot of a uniform cubic B-spline (coefficients around it)."""
-    return [(c0 + 4 * c1 + c2) / 6, (c2 - c0) / (2 * h), (c0 - 2 * c1 + c2) / h**2]
+def cubic_at_knots(k: Any, h: Any) -> tuple[Any, Any, Any]:
+    """A uniform cubic B-spline's value, rate and acceleration at each inner knot, from its
+    coefficients k (a numpy array or a casadi column, one entry a knot): one entry fewer at each end."""
+    return (k[:-2] + 4 * k[1:-1] + k[2:]) / 6, (k[2:] - k[:-2]) / (2 * h), (k[:-2] - 2 * k[1:-1] + k[2:]) / h**2
+
+
+def cubic_jerks(k: Any, h: Any) -> Any:
+    """Its jerk on each interval (constant there), from the four coefficients around it."""
+    return (k[3:] - 3 * k[2:-1] + 3 * k[1:-2] - k[:-3]) / h**3
+
+
+def arm_at_nodes(a: Any, h: Any) -> tuple[Any, Any]:
+    """The arm's quadratic B-spline in speed: its speed and acceleration at each node (between
+    two coefficients)."""
+    return (a[:-1] + a[1:]) / 2, (a[1:] - a[:-1]) / h
+
+
+def arm_jerks(a: Any, h: Any) -> Any:
+    """Its jerk on each interval, from the three coefficients around it."""
+    return (a[:-2] - 2 * a[1:-1] + a[2:]) / h**2
 
 
 def _window_states(zc: ca.SX, h: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """Node states at both ends and the jerks of one interval from its 12 physical coefficients."""
-    a = [zc[NB * i] for i in (1, 2, 3)]
-    r = [zc[NB * i + 1] for i in range(KNOTS)]
-    p = [zc[NB * i + 2] for i in range(KNOTS)]
-    x0 = ca.vertcat((a[0] + a[1]) / 2, (a[1] - a[0]) / h, *_cubic(*r[:3], h), *_cubic(*p[:3], h))
-    x1 = ca.vertcat((a[1] + a[2]) / 2, (a[2] - a[1]) / h, *_cubic(*r[1:], h), *_cubic(*p[1:], h))
+    a = ca.vertcat(*(zc[NB * i] for i in (1, 2, 3)))
+    r = ca.vertcat(*(zc[NB * i + 1] for i in range(KNOTS)))
+    p = ca.vertcat(*(zc[NB * i + 2] for i in range(KNOTS)))
+    speed, acc = arm_at_nodes(a, h)
+    roll, pitch = cubic_at_knots(r, h), cubic_at_knots(p, h)
 
-    def jerk(c: list) -> ca.SX:
-        return (c[3] - 3 * c[2] + 3 * c[1] - c[0]) / h**3
+    def node(i: int) -> ca.SX:
+        return ca.vertcat(speed[i], acc[i], *(v[i] for v in roll), *(v[i] for v in pitch))
 
-    return x0, x1, ca.vertcat((a[0] - 2 * a[1] + a[2]) / h**2, jerk(r), jerk(p))
+    return node(0), node(1), ca.vertcat(arm_jerks(a, h), cubic_jerks(r, h), cubic_jerks(p, h))
 
 
 @dataclass(frozen=True)
@@ -162,17 +180,11 @@ def states_and_inputs(m: Machine, c: np.ndarray, h: float) -> tuple[np.ndarray, 
     """Node states (N+1, 8) and jerks (N, 3) in SI units from scaled coefficients (N+3, 3)."""
     cc = c * coefficient_scale(m)
     arm, roll, pitch = cc[1:, 0], cc[:, 1], cc[:, 2]
-
-    def cubic(k: np.ndarray) -> list[np.ndarray]:  # value, rate and acceleration at each knot
-        return [(k[:-2] + 4 * k[1:-1] + k[2:]) / 6, (k[2:] - k[:-2]) / (2 * h), (k[:-2] - 2 * k[1:-1] + k[2:]) / h**2]
-
-    def jerk(k: np.ndarray) -> np.ndarray:
-        return (k[3:] - 3 * k[2:-1] + 3 * k[1:-2] - k[:-3]) / h**3
-
-    (phi, phi_d, phi_dd), (theta, theta_d, theta_dd) = cubic(roll), cubic(pitch)
-    x = State.stack(psi_d=(arm[:-1] + arm[1:]) / 2, psi_dd=(arm[1:] - arm[:-1]) / h, phi=phi, phi_d=phi_d,
-                    phi_dd=phi_dd, theta=theta, theta_d=theta_d, theta_dd=theta_dd)
-    u = Controls.stack(psi_ddd=(arm[:-2] - 2 * arm[1:-1] + arm[2:]) / h**2, phi_ddd=jerk(roll), theta_ddd=jerk(pitch))
+    (phi, phi_d, phi_dd), (theta, theta_d, theta_dd) = cubic_at_knots(roll, h), cubic_at_knots(pitch, h)
+    psi_d, psi_dd = arm_at_nodes(arm, h)
+    x = State.stack(psi_d=psi_d, psi_dd=psi_dd, phi=phi, phi_d=phi_d, phi_dd=phi_dd, theta=theta, theta_d=theta_d,
+                    theta_dd=theta_dd)
+    u = Controls.stack(psi_ddd=arm_jerks(arm, h), phi_ddd=cubic_jerks(roll, h), theta_ddd=cubic_jerks(pitch, h))
     return x, u
 
 
