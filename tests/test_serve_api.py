@@ -252,13 +252,23 @@ def hold_at_the_second_iteration(monkeypatch, problem, until) -> None:
     monkeypatch.setattr(jobs_module, "solve", held)
 
 
-def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder, monkeypatch):
+@pytest.mark.parametrize("solver", ["banded", "ipopt"])
+def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder, monkeypatch, solver):
     """Two edits of one client: the first, still solving when the second arrives, stops at its
     next iteration (Cancelled), and only the second is planned; another client is not touched.
-    The first solve's second iteration waits until the second edit has been received."""
+    The first solve's second iteration waits until the second edit has been received. Under
+    IPOPT too: casadi would turn the hook's exception into a failed solve and the planner would
+    try its next guess; instead IPOPT stops at that iteration and the edit is Cancelled."""
+    from htc_plan.planners.base import Cancelled
+
     jobs = Jobs()
     f = Folder.of(folder)
-    slow = f.problem((folder / "paper-verification.toml").read_text(), "paper-verification.toml")
+    text = (folder / "paper-verification.toml").read_text()
+    if solver == "ipopt":
+        text = text.replace("[planner]", '[planner]\nsolver = "ipopt"') if "[planner]" in text \
+            else text + '\n[planner]\nsolver = "ipopt"\n'
+    slow = f.problem(text, "paper-verification.toml")
+    assert str(slow.settings.solver) == solver
     quick = f.problem(SHORT.format(level=3.0), "short.toml")
     outcome: dict[str, object] = {}
     hold_at_the_second_iteration(monkeypatch, slow, lambda: jobs._latest.get("a") != 1)
@@ -277,11 +287,9 @@ def test_a_newer_edit_abandons_the_stale_solve_within_one_iteration(folder, monk
     _, second = jobs.plan("a", quick)
     other_id, other = jobs.plan("b", quick)
     thread.join(60)
-    from htc_plan.planners.base import Cancelled
-
-    assert isinstance(outcome["first"], Cancelled)
+    assert isinstance(outcome["first"], Cancelled), outcome["first"]
     assert second.success and other.success and jobs.result(other_id) is other
-    assert jobs.counts.cancelled == 1 and jobs.counts.iterations_after_cancel <= 1
+    assert jobs.counts.cancelled == 1 and jobs.counts.iterations_after_cancel == 1
 
 
 def test_progress_shows_the_solver_at_work_and_then_nothing(folder, monkeypatch, client):
@@ -316,35 +324,3 @@ def test_naming_the_machine_replaces_the_top_level_key_only():
     text = 'name = "a"\nmachine  = "old.toml"\n[demand]\nstart_g = [0.0, 0.0, 1.0]\n'
     assert naming_machine(text, "new.toml") == 'name = "a"\nmachine = "new.toml"\n[demand]\nstart_g = [0.0, 0.0, 1.0]\n'
     assert naming_machine('[demand]\nmachine = 1\n', "m.toml") == 'machine = "m.toml"\n[demand]\nmachine = 1\n'
-
-
-def test_a_stale_ipopt_solve_is_abandoned_too(folder, monkeypatch):
-    """The same under IPOPT (the planner's solver = "ipopt"): casadi would turn the hook's
-    exception into a failed solve and the planner would try its next guess; instead the solve
-    stops at that iteration and the edit is Cancelled, its iterations after the cancel at most one."""
-    from htc_plan.planners.base import Cancelled
-
-    jobs = Jobs()
-    f = Folder.of(folder)
-    text = (folder / "paper-verification.toml").read_text()
-    slow = f.problem(text.replace("[planner]", '[planner]\nsolver = "ipopt"') if "[planner]" in text
-                     else text + '\n[planner]\nsolver = "ipopt"\n', "paper-verification.toml")
-    assert str(slow.settings.solver) == "ipopt"
-    hold_at_the_second_iteration(monkeypatch, slow, lambda: jobs._latest.get("a") != 1)
-    outcome: dict[str, object] = {}
-
-    def first() -> None:
-        try:
-            outcome["first"] = jobs.plan("a", slow)
-        except Exception as exc:  # noqa: BLE001
-            outcome["first"] = exc
-
-    thread = threading.Thread(target=first)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while "a" not in jobs._latest and time.monotonic() < deadline:
-        time.sleep(0.005)
-    _, second = jobs.plan("a", f.problem(SHORT.format(level=3.0), "short.toml"))
-    thread.join(60)
-    assert isinstance(outcome["first"], Cancelled), outcome["first"]
-    assert second.success and jobs.counts.cancelled == 1 and jobs.counts.iterations_after_cancel == 1
