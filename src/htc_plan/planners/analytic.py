@@ -16,16 +16,9 @@ the quadratic 6.8. For offsets, where 6.8 has no real root, two methods:
   ψ̈(i) = (ψ̇(i+1) − ψ̇(i))/dt), so the plan changes pass only where the step between them lies
   between the two accelerations (see arm_reversal). Each sample is one pass's exact state.
 
-6.7 drops the dt³ and dt⁴ terms of (ψ̇ + ψ̈·dt)⁴, which leaves |G| off by ~1e-6 g at HTC-07's
-speeds; Newton steps on the untruncated equation make ψ̇⁴ + ψ̈² = k hold to round-off.
-
-Steps 3-4, roll and pitch, depart from the printed roots 6.17-6.19 and 6.24-6.26: squaring adds
-spurious roots and arctan loses the branch (6.18 gives Gy with the wrong sign for |φ| < 90°, and
-6.23/6.24 carry a sign typo). The equivalent, root-free forms (model.md) are used:
-Gy = R·cos(φ + α), R = hypot(Gx0, Gz0), α = atan2(Gz0, Gx0), so φ = −α + arccos(Gy/R);
-Gx = R'·sin(θ − β), R' = hypot(s, Gy0), β = atan2(Gy0, s), so θ = β + arcsin(Gx/R') for
-Gz >= 0 and θ = β + π − arcsin(Gx/R') for Gz < 0. For Gx = 0 this is the paper's pitch
-compensation θ = arctan(a_t / sqrt(a_n² + 1)) up to the sign convention of 5.1.
+The march's Newton polish of 6.7 and the root-free forms of steps 3-4 (where they depart from
+the printed roots 6.17-6.19 and 6.24-6.26, and why) are written with their formulas in
+model.inverse.
 Step 5: rates and accelerations of roll and pitch by the backward differences 6.20 and 6.27.
 """
 
