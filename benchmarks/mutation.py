@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import random
 import subprocess
 import sys
@@ -34,8 +35,14 @@ def meta(module: str) -> dict[str, int | None]:
 
 
 def mutmut(*names: str) -> None:
+    """mutmut run on names, its tests importing htc_plan from mutants/src (an editable install
+    of htc_plan would otherwise be found first: every mutant would run the unmutated code), on
+    one thread (mutmut forks each mutant's run from a process whose evaluation threads do not
+    survive the fork: the stage functions' pool would wait for them, and every mutant time out)."""
+    path = os.pathsep.join(filter(None, [str(ROOT / "mutants" / "src"), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "PYTHONPATH": path, "HTC_PLAN_THREADS": "1"}
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1", *names], cwd=ROOT, check=False,
-                   stdout=subprocess.DEVNULL)
+                   stdout=subprocess.DEVNULL, env=env)
 
 
 def main() -> None:

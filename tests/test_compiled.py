@@ -244,3 +244,34 @@ def test_a_new_build_removes_the_same_functions_unused_libraries(tmp_path, monke
     os.utime(lib, (now - 3600, now - 3600))
     compiled.compiled(fn)
     assert abs(lib.stat().st_mtime - (now - 3600)) < 1  # used within the day: left as it is
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="fork is POSIX's")
+def test_a_forked_child_plans_with_threads_of_its_own():
+    """A process that has planned (its evaluation pool running) forks, as multiprocessing does by
+    default on Linux: the child plans too, instead of waiting for threads it does not have."""
+    import subprocess
+    import sys
+
+    code = """
+import multiprocessing as mp, os
+os.environ["HTC_PLAN_THREADS"] = "2"
+import htc_plan
+problem = htc_plan.load_problem("problems/paper-verification.toml")
+assert htc_plan.solve(problem).success
+def child(q):
+    q.put(htc_plan.solve(problem).success)
+ctx = mp.get_context("fork")
+q = ctx.Queue()
+p = ctx.Process(target=child, args=(q,))
+p.start()
+try:
+    print(q.get(timeout=30))
+except Exception:
+    print("no answer in 30 s")
+finally:
+    p.kill()
+"""
+    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=90)
+    assert done.stdout.strip() == "True", done.stderr[-2000:]

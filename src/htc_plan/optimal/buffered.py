@@ -30,6 +30,8 @@ def sole_blas_thread() -> AbstractContextManager:
 
 
 _POOL: dict[int, ThreadPoolExecutor] = {}
+if hasattr(os, "register_at_fork"):  # a forked child has none of the parent's threads: a pool of its own
+    os.register_at_fork(after_in_child=_POOL.clear)
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
