@@ -11,7 +11,8 @@ from test_ipm import ST, bounds, functions
 
 from htc_plan.model.status import SolverStatus
 from htc_plan.optimal import bandsolve, ipm
-from htc_plan.optimal.windows import factorise
+from htc_plan.optimal.restoration import Restoration
+from htc_plan.optimal.windows import Evaluation, Point, factorise
 
 
 def _solve(fns, par, y0, lo_hi):
@@ -112,3 +113,46 @@ def test_factorise_regularises_an_indefinite_matrix_but_lets_an_illegal_argument
         factorise(ab, 0.0)
     assert not isinstance(raised.value, bandsolve.NotPositiveDefinite)
     assert len(calls) == 1 and np.array_equal(calls[0], ab)
+
+
+def _broken_row_problem():
+    """min Σ v² subject to v >= 1 from v = 0 (every row broken at the start), n = 4."""
+    n = 4
+    return functions(n, lambda z, q: z[2] ** 2, lambda z, q: [z[2]]), np.zeros((n, 1)), np.zeros(n + 2), \
+        bounds(n, (1.0, math.inf))
+
+
+def test_steps_that_stall_with_the_rows_broken_end_in_a_restoration_from_the_current_point(monkeypatch):
+    """Line searches that keep accepting steps shorter than STALL_STEP while the rows are broken:
+    after STALL_ITERATIONS of them the solve asks restoration, from its current point and μ, to
+    tell an infeasible problem apart, and ends with restoration's status and both reasons."""
+    fns, par, y0, lo_hi = _broken_row_problem()
+    monkeypatch.setattr(ipm, "_search", lambda pb, state, nt, st, ap, target: ipm.STALL_STEP / 10)
+    asked = []
+
+    def restore(fns_, lay, par_, pt, mu):
+        asked.append((pt, mu))
+        return Restoration(iterations=2, status=SolverStatus.INFEASIBLE, reason="the rows cannot all hold here")
+
+    monkeypatch.setattr(ipm, "restore", restore)
+    res, iterates = _solve(fns, par, y0, lo_hi)
+    assert len(asked) == 1 and isinstance(asked[0][0], Point) and asked[0][1] > 0
+    assert np.array_equal(asked[0][0].y, res.point.y)  # from where the stalled steps had got to
+    assert res.status is SolverStatus.INFEASIBLE and len(iterates) == ipm.STALL_ITERATIONS
+    assert res.detail.startswith(f"stalled: {ipm.STALL_ITERATIONS} steps in a row") and "cannot all hold" in res.detail
+
+
+def test_a_monotone_line_search_that_never_finds_a_step_ends_after_the_last_restoration(monkeypatch):
+    """Monotone mode whose line search fails every time, each restoration succeeding (at the same
+    point): after MAX_RESTORATIONS restorations the next failure ends the solve LINE_SEARCH_FAILED
+    with its reason, instead of restoring again."""
+    fns, par, y0, lo_hi = _broken_row_problem()
+    monkeypatch.setattr(ipm, "_search", lambda pb, state, nt, st, ap, target: None)
+
+    def restore(fns_, lay, par_, pt, mu):
+        return Restoration(iterations=1, point=pt, evaluation=Evaluation(fns_, lay, par_, pt))
+
+    monkeypatch.setattr(ipm, "restore", restore)
+    res, _ = _solve(fns, par, y0, lo_hi)
+    assert res.status is SolverStatus.LINE_SEARCH_FAILED and len(res.restorations) == ipm.MAX_RESTORATIONS
+    assert res.detail == f"no step after {ipm.MAX_RESTORATIONS} restorations"

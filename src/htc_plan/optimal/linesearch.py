@@ -15,7 +15,7 @@ GAMMA_THETA, GAMMA_F = 1e-5, 1e-8  # filter margins (IPOPT's defaults)
 MAX_BACKTRACKS = 30
 
 
-def _barrier(lay: Layout, f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float) -> float:
+def _barrier(f: float, s_l: np.ndarray, s_u: np.ndarray, mu: float) -> float:
     """The barrier objective f − μ·Σ log s over the bounds that exist (s = 1, log s = 0, on a side
     without a bound: Point's invariant)."""
     return f - mu * float(np.log(s_l).sum() + np.log(s_u).sum())
@@ -41,7 +41,7 @@ class Filter:
                alpha: float, mu: float) -> float | None:
         """The accepted primal step length along st from at most alpha, or None."""
         pt = nt.pt
-        phi0 = _barrier(lay, nt.ev.f, pt.s_l, pt.s_u, mu)
+        phi0 = _barrier(nt.ev.f, pt.s_l, pt.s_u, mu)
         theta0 = _absolute(nt.r_l, nt.r_u)
         if self.theta_max is None:
             self.theta_max = 1e4 * max(1.0, theta0)
@@ -55,7 +55,7 @@ class Filter:
                 alpha *= 0.5
                 continue
             f = float(cost.sum())
-            phi = _barrier(lay, f, s_l, s_u, mu)
+            phi = _barrier(f, s_l, s_u, mu)
             theta = _absolute(*lay.violation(d, s_l, s_u))
             if (math.isfinite(phi) and math.isfinite(theta) and theta <= self.theta_max
                     and all(theta < th or f < fh for th, fh in self.entries)):
