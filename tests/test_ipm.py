@@ -48,11 +48,14 @@ def test_convex_qp_with_active_bounds():
 
 def test_non_convex_double_well_reaches_its_local_minimum():
     """min Σ (v² − 1)² from v = 0.2, where the Hessian is negative (−4 at v = 0): the method
-    must regularise, and it ends in the nearer minimum v = 1 (sign kept), objective 0."""
+    must regularise (the iterates report the δ it added), and it ends in the nearer minimum v = 1
+    (sign kept), objective 0."""
     n = 5
     fns = functions(n, lambda z, q: (z[2] ** 2 - 1) ** 2, lambda z, q: [z[2]])
-    res = ipm.solve(fns, np.zeros((n, 1)), np.full(n + 2, 0.2), *bounds(n, (-10.0, 10.0)), ST)
+    seen = []
+    res = ipm.solve(fns, np.zeros((n, 1)), np.full(n + 2, 0.2), *bounds(n, (-10.0, 10.0)), ST, callback=seen.append)
     assert res.status is SolverStatus.SUCCEEDED
+    assert all(isinstance(it.delta, float) and it.delta >= 0 for it in seen) and max(it.delta for it in seen) > 0
     assert np.allclose(res.y[2:], 1.0, atol=1e-6) and res.objective < 1e-12
 
 
