@@ -74,3 +74,14 @@ def test_report_names_what_breaks(verification_problem):
     assert plan.solver.success is False
     assert "breaks" in plan.solver.message and "pitch.acceleration" in plan.solver.message
     assert plan.solver.extra["steps"] == len(plan.t) and plan.solver.solve_s > 0.0
+
+
+def test_the_elliptic_march_starts_at_the_papers_steady_speed():
+    """The Jacobi-elliptic method (6.10) starts at ψ̇ = k^¼, the steady speed of the first
+    demand: 1.104 rad/s at 1.41 g on HTC-07's 8 m arm (the paper's checkpoint, section 7)."""
+    from htc_plan.model.inverse import arm_k
+    from htc_plan.planners.analytic import arm_elliptic
+
+    k = arm_k(np.array([[0.0, 0.0, 1.41], [0.0, 0.0, 1.41]]), 8.0, 9.81)
+    w, _ = arm_elliptic(k, 0.005)
+    assert w[0] == pytest.approx(1.104, abs=5e-4) and w[0] == pytest.approx(k[0] ** 0.25, rel=1e-15)

@@ -85,3 +85,14 @@ def test_arm_speed_holds_on_a_demand_beyond_the_ceiling():
     t = np.array([0.0, 1.0, 3.0, 6.0])
     plan = plan_limited(Problem("17g", m, Demand(t, np.array([[0, 0, 1.4], [0, 0, 1.4], [0, 0, 17.0], [0, 0, 17.0]]))))
     assert np.abs(plan.column("psi_d")).max() <= m.arm.max_speed * (1 + 1e-9)
+
+
+def test_the_fallback_step_turns_the_acceleration_at_the_jerk_limit_toward_its_aim():
+    """Where ruckig declines, one step of constant jerk toward the aim's rate: from rest toward
+    1 rad/s the wanted acceleration is the limit 2 rad/s², reached no faster than the jerk
+    limit allows: after 0.01 s at 10 rad/s³ the acceleration is 0.1 rad/s²."""
+    from htc_plan.planners.limited import _fallback
+
+    p, v, a = _fallback((0.0, 0.0, 0.0), [0.0, 1.0, 0.0], 2.0, 10.0, 0.01)
+    assert a == pytest.approx(0.1, rel=1e-12) and v == pytest.approx(10.0 * 0.01**2 / 2, rel=1e-12)
+    assert p == pytest.approx(10.0 * 0.01**3 / 6, rel=1e-12)

@@ -77,3 +77,16 @@ def test_tracking_is_judged_at_the_plan_point(beyond_16g):
     assert not np.allclose(at_heart, beyond_16g.g)
     err = verify(heart, M).error("gz")
     assert err.max == pytest.approx(np.abs(at_heart[:, 2] - heart.g_ref[:, 2]).max(), rel=1e-12)
+
+
+def test_an_arm_without_a_top_speed_has_no_speed_bound():
+    """A machine whose arm has no top speed: arm.speed is checked with no bound (it passes at any
+    speed), and the rest of the checks are the same as with one."""
+    m = default_machine()
+    problem = Problem("fast", m, Demand(np.array([0.0, 5.0]), np.array([[0.0, 0.0, 1.4], [0.0, 0.0, 1.4]])))
+    plan = plan_analytic(problem)
+    free = replace(m, arm=replace(m.arm, max_speed=None))
+    with_top, without = verify(plan, m), verify(plan, free)
+    speed = next(c for c in without.checks if c.name == "arm.speed")
+    assert speed.high == np.inf and speed.low == -np.inf and not speed.violated and not speed.binding
+    assert [c.name for c in with_top.checks] == [c.name for c in without.checks]
