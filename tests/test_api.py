@@ -48,7 +48,7 @@ def test_every_planner_takes_the_same_call(method, short_problem):
     planned = planner(method)(short_problem.with_settings(method=method), hooks)
     plan = planned.plan
     assert isinstance(planned, Planned) and isinstance(plan, Plan) and plan.method is method
-    assert repr(planned.verification) == repr(verify(plan, short_problem.machine))  # verified once, by the planner
+    assert repr(planned.verification) == repr(verify(plan, short_problem.machine))  # the planner's is the plan's own
     assert len(plan.t) == len(short_problem.demand.grid(short_problem.rate_hz))
     assert (method is Method.OPTIMAL) == bool(seen)  # only the optimal planner iterates
 

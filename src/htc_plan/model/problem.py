@@ -92,11 +92,11 @@ def load_problem(path: str | Path, text: str | None = None) -> Problem:
         else default_machine()
     rate = top.number("rate_hz", 200.0, positive=True, low=1.0, high=10_000.0)
     table = top.table("demand", required=True)
-    demand = _read_demand(table, path)
+    seat = table.number("seat_back_deg", 0.0, low=-90.0, high=90.0)
+    demand = _read_demand(table, path, seat)
     point, point_m = _read_point(table, machine)
     settings = read_settings(top.table("planner"), rate)
     thresholds = _read_thresholds(top.table("vestibular"))
-    seat = table.number("seat_back_deg", 0.0, low=-90.0, high=90.0)
     return Problem(name, machine, demand, rate, settings, file, point, point_m, thresholds, seat)
 
 
@@ -121,8 +121,8 @@ def _read_point(table: Table, machine: Machine) -> tuple[str, tuple[float, float
     return name, machine.point(name)
 
 
-def _read_demand(table: Table, path: Path) -> Demand:
-    seat = table.number("seat_back_deg", 0.0, low=-90.0, high=90.0)
+def _read_demand(table: Table, path: Path, seat: float) -> Demand:
+    """The demand along the cabin's axes (seat: the pilot's recline, deg, its segments along the body)."""
     if table.has("csv"):
         table.check_keys(["csv", "seat_back_deg", "point", "point_m"])
         csv_path = Path(table.string("csv"))
