@@ -136,3 +136,26 @@ def test_a_long_profile_shows_the_solvers_progress(server, browser):
     updated(page, n)
     assert page.inner_text("[data-testid=status]").startswith("planned in")
     assert not errors, errors
+
+
+@pytest.mark.slow
+def test_a_weaker_pitch_drive_beside_the_machine_a_against_b(server, browser):
+    """A against B: the opened profile (the verification profile) on HTC-07 and on HTC-07 with
+    its pitch acceleration lowered to 4 rad/s²: two rows, B's largest |G| error above A's (a
+    weaker pitch drive tracks the onsets worse: benchmarks/RESULTS.md's what-if study), and the
+    difference said in words."""
+    url, _ = server
+    page, errors, _ = opened(browser, url)
+    n = count(page)
+    page.select_option("[data-testid=problem-list]", "paper-verification.toml")
+    updated(page, n)
+    page.fill("#limit-b", "pitch.acceleration=4")
+    page.click("[data-testid=ab-button]")
+    page.wait_for_selector("[data-testid=ab-rows]", timeout=60_000)
+    rows = page.locator("[data-testid=ab-rows] tr").all_inner_texts()
+    assert len(rows) == 3 and rows[1].startswith("A") and "pitch.acceleration=4" in rows[2]
+    a_err, b_err = (float(r.split("\t")[1]) for r in rows[1:])
+    assert b_err > a_err
+    said = page.inner_text("#compare-table")
+    assert "B − A: max |G| error +" in said
+    assert not errors, errors
