@@ -14,16 +14,15 @@ from dataclasses import replace
 from .errors import ProblemError
 from .machine import AXES, JOINTS, Machine, machine_data, read_machine
 
-# key -> (part of the machine, its field, unit, lowest, highest allowed value)
-_JOINT_FIELDS = {"acceleration": ("max_acceleration", "rad/s²"), "jerk": ("max_jerk", "rad/s³")}
-_AXIS_FIELDS = {"onset": ("max_onset", "g/s"), "max_g": ("max_g", "g"), "min_g": ("min_g", "g")}
+_JOINT_UNITS = {"acceleration": "rad/s²", "jerk": "rad/s³"}  # a joint's keys, with their units
+_AXIS_UNITS = {"onset": "g/s", "max_g": "g", "min_g": "g"}  # a G axis's
 
 
 def machine_keys() -> dict[str, str]:
     """Every key a variant may change, with its unit."""
-    keys = {f"{j}.{k}": unit for j in JOINTS for k, (_, unit) in _JOINT_FIELDS.items()}
+    keys = {f"{j}.{k}": unit for j in JOINTS for k, unit in _JOINT_UNITS.items()}
     keys |= {"arm.speed": "rad/s", "arm.length_m": "m", "cabin.rate": "rad/s", "cabin.coupled": "rad/s²"}
-    keys |= {f"{a}.{k}": unit for a in AXES for k, (_, unit) in _AXIS_FIELDS.items()}
+    keys |= {f"{a}.{k}": unit for a in AXES for k, unit in _AXIS_UNITS.items()}
     return keys
 
 
@@ -86,12 +85,7 @@ def machine_variant(machine: Machine, assignments: list[tuple[str, float]], opti
 
 
 def value_of(machine: Machine, key: str) -> float | None:
-    """The machine's value for a variant key (None: unlimited)."""
-    part, _, item = key.partition(".")
-    if key == "arm.length_m":
-        return machine.arm_length_m
-    if part == "cabin":
-        return getattr(machine.cabin, {"rate": "max_rate", "coupled": "max_coupled"}[item])
-    if part in JOINTS:
-        return getattr(getattr(machine, part), "max_speed" if item == "speed" else _JOINT_FIELDS[item][0])
-    return getattr(getattr(machine, part), _AXIS_FIELDS[item][0])
+    """The machine's value for a variant key (None: unlimited), read where its file holds it."""
+    table, name = file_key(key)
+    data = machine_data(machine)
+    return (data if table is None else data[table]).get(name)  # type: ignore[union-attr]
