@@ -65,7 +65,7 @@ class Jobs:
     def plan(self, client: str | None, problem: Problem, method: str | None = None) -> tuple[str, Result]:
         """Plan problem for client (None: a caller of its own, never superseded); raises Cancelled
         when the client sent a newer edit before this one finished. Returns (plan id, result)."""
-        client = client or uuid.uuid4().hex
+        anonymous, client = client is None, client or uuid.uuid4().hex
         with self._lock:
             mine = self._latest.get(client, 0) + 1
             self._latest[client] = mine
@@ -93,8 +93,10 @@ class Jobs:
             raise
         finally:
             with self._lock:
-                if self._progress.get(client, EditProgress(0)).edit == mine:
+                if self._edit_of(client, mine) is not None:
                     del self._progress[client]
+                if anonymous:  # no later edit can replace it: nothing to remember
+                    del self._latest[client]
         plan_id = uuid.uuid4().hex[:16]
         with self._lock:
             self.counts.planned += 1
@@ -104,10 +106,14 @@ class Jobs:
                 self._kept.popitem(last=False)
         return plan_id, result
 
+    def _edit_of(self, client: str, edit: int) -> EditProgress | None:
+        """The client's edit in the planner where it is still this edit (the lock held)."""
+        now = self._progress.get(client)
+        return now if now is not None and now.edit == edit else None
+
     def _report(self, client: str, edit: int, **changes: object) -> None:
         with self._lock:
-            now = self._progress.get(client)
-            if now is not None and now.edit == edit:
+            if (now := self._edit_of(client, edit)) is not None:
                 self._progress[client] = replace(now, **changes)
 
     def progress(self, client: str) -> EditProgress | None:
