@@ -498,7 +498,7 @@ async function planOnce(method, limits, machine) {
 function compareRow(label, ok, data) {
   if (!ok) return `<tr><td>${label}</td><td colspan="4">${data.error || "abandoned"}</td></tr>`;
   const e = data.tracking["|g|"];
-  return `<tr><td>${label}</td><td>${fmt(e.max)}</td><td>${fmt(e.rms)}</td><td class="violated">${data.violated.join(", ") || "none"}</td><td class="binding">${data.binding.join(", ") || "none"}</td><td>exit ${data.exit_code}</td></tr>`;
+  return `<tr><td>${label}</td><td>${fmt(e.max)}</td><td>${fmt(e.rms)}</td><td class="${data.violated.length ? "violated" : ""}">${data.violated.join(", ") || "none"}</td><td class="${data.binding.length ? "binding" : ""}">${data.binding.join(", ") || "none"}</td><td>exit ${data.exit_code}</td></tr>`;
 }
 
 async function compare() {
