@@ -177,6 +177,31 @@ def test_a_banded_failure_goes_to_ipopt_and_is_recorded():
         "Maximum_Iterations_Exceeded"}
 
 
+def test_the_banded_methods_reason_reaches_the_solution_and_the_report(monkeypatch):
+    """Where the interior-point method ends with a reason in words (a restoration's), the
+    Solution carries it and the report's message says it after the status's own words."""
+    from dataclasses import replace
+
+    real_solve = ipm.solve
+
+    def failing(*args, **kw):
+        return replace(real_solve(*args, **{**kw, "max_iter": 1}), status=SolverStatus.INFEASIBLE,
+                       detail="the rows cannot all hold")
+
+    monkeypatch.setattr(ipm, "solve", failing)
+    from htc_plan.optimal.backends import Banded, Options, Task
+
+    problem = multi_axis_problem()
+    grid, terms, s = control_grid(problem), terms_of(problem), problem.settings
+    k = declaration.data(M, grid.h, terms)
+    task = Task(grid, k, stage_parameters(problem, grid), initial_state(problem))
+    banded = Banded(M, grid, terms, Options(s.solver, s.max_iter, s.tol, None, False))
+    x = np.tile(initial_state(problem), (grid.n + 1, 1))
+    sol = banded.solve(task, x, np.zeros((grid.n, 3)), {})
+    assert sol.status is SolverStatus.INFEASIBLE and sol.detail == "the rows cannot all hold"
+    assert SolverStatus.INFEASIBLE.failure(None, sol.detail).endswith("[the rows cannot all hold]")
+
+
 def test_ipopt_continues_on_the_spline_nlp_and_the_handover_is_shown(monkeypatch, capsys, tmp_path):
     """When the banded method stops (here after 4 iterations), IPOPT goes on from its last point
     on the same spline NLP, reaches the banded optimum, and the text output says so."""

@@ -242,7 +242,8 @@ class Banded:
         with sole_blas_thread():
             res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
                             tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
-        sol = self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start)
+        sol = replace(self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start),
+                      detail=res.detail)
         if res.point is not None:
             sol = replace(sol, duals=Duals(res.point.lam_l, res.point.lam_u, "banded"))
         lost = res.status in (SolverStatus.DIVERGING, SolverStatus.INVALID_NUMBER) or not np.all(np.isfinite(res.y))
