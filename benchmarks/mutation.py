@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 MODULES = ("model/kinematics", "model/inverse", "checks/verify", "planners/analytic", "planners/limited", "optimal/ipm",
-           "optimal/newton", "optimal/linesearch")
+           "optimal/newton", "optimal/linesearch", "optimal/declaration", "optimal/spline")
 ROOT = Path(__file__).resolve().parents[1]
 MUTANTS = ROOT / "mutants" / "src" / "htc_plan"
 KILLED, TIMEOUT, SURVIVED = {1, 3}, {36, -24, 24, 152, 255}, {0}
@@ -38,9 +38,11 @@ def mutmut(*names: str) -> None:
     """mutmut run on names, its tests importing htc_plan from mutants/src (an editable install
     of htc_plan would otherwise be found first: every mutant would run the unmutated code), on
     one thread (mutmut forks each mutant's run from a process whose evaluation threads do not
-    survive the fork: the stage functions' pool would wait for them, and every mutant time out)."""
+    survive the fork: the stage functions' pool would wait for them, and every mutant time out), and
+    with nothing compiled (a mutant of the declaration would otherwise be compiled for its run;
+    tests/conftest.py empties the caches before each test under mutmut)."""
     path = os.pathsep.join(filter(None, [str(ROOT / "mutants" / "src"), os.environ.get("PYTHONPATH")]))
-    env = {**os.environ, "PYTHONPATH": path, "HTC_PLAN_THREADS": "1"}
+    env = {**os.environ, "PYTHONPATH": path, "HTC_PLAN_THREADS": "1", "HTC_PLAN_NO_COMPILE": "1"}
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1", *names], cwd=ROOT, check=False,
                    stdout=subprocess.DEVNULL, env=env)
 

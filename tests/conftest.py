@@ -24,6 +24,24 @@ def compiled_code_cache(tmp_path_factory):
         os.environ["HTC_PLAN_CACHE"] = str(tmp_path_factory.mktemp("compiled"))
 
 
+@pytest.fixture(autouse=True)
+def fresh_declaration_under_mutation():
+    """Under mutmut (MUTANT_UNDER_TEST set), every cache of htc_plan is emptied before each test:
+    the declaration, the stage functions and the back-ends are otherwise built once, before mutmut
+    forks each mutant's run, so a mutant of the code that builds them would never run (and the
+    stats would credit only the first test that built them). Mutation runs set HTC_PLAN_NO_COMPILE
+    too, so a mutated declaration is not compiled. Nothing is done outside mutmut."""
+    if os.environ.get("MUTANT_UNDER_TEST"):
+        import sys
+
+        for name, module in list(sys.modules.items()):
+            if name.startswith("htc_plan.") and module is not None:
+                for value in list(vars(module).values()):
+                    if callable(getattr(value, "cache_clear", None)):
+                        value.cache_clear()
+    yield
+
+
 @pytest.fixture(scope="session")
 def htc07():
     return default_machine()
