@@ -19,7 +19,7 @@ LAYERS = (
     ("optimal",),
     ("output",),
     ("planning",),
-    ("study", "serve"),
+    ("study", "serve", "follow"),
     ("arguments", "heap", "cli", "__init__"),
 )
 

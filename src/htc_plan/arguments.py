@@ -82,6 +82,7 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("--force", action="store_true", help="replace earlier outputs even by a failed plan")
     _add_planner_options(rp)
     study_cli.add_parsers(sub, methods())
+    _follow_parser(sub)
     sv = sub.add_parser("serve", help="the live profile designer in the browser (and its HTTP API)")
     sv.add_argument("folder", nargs="?", type=Path,
                     help="where problems are opened and saved (default: ./problems if there is one, else .)")
@@ -91,3 +92,18 @@ def parser() -> argparse.ArgumentParser:
     sv.add_argument("--open", action="store_true", help="open the page in the browser")
     _add_sensitivity_option(rp)
     return p
+
+
+def _follow_parser(sub: argparse._SubParsersAction) -> None:
+    f = sub.add_parser("follow", help="replay a problem's demand as a live command stream to the live follower")
+    f.add_argument("file", help="problem .toml or demand .csv")
+    f.add_argument("--out", type=Path, required=True, help="folder for plan.csv and summary.json")
+    f.add_argument("--rate-hz", dest="rate_hz", default="50", metavar="HZ", help="control cycles per second (50)")
+    f.add_argument("--preview", dest="preview_s", default="0", metavar="S",
+                   help="how far ahead the follower sees the demand (s; default 0: the command held)")
+    f.add_argument("--stop-at", dest="stop_at", default=None, metavar="T", help="command a stop at T s")
+    f.add_argument("--watchdog", dest="watchdog_s", default="0.5", metavar="S",
+                   help="stop after this long without a command (s; default 0.5)")
+    f.add_argument("--realtime", action="store_true", help="pace the cycles on the wall clock")
+    f.add_argument("--force", action="store_true", help="replace an earlier successful plan in --out")
+    f.add_argument("--quiet", action="store_true", help="print nothing but errors")

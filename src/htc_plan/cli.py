@@ -62,18 +62,17 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         pass
     try:
-        if args.verb == "check":
-            return cmd_check(args)
-        if args.verb == "compare":
-            return cmd_compare(args)
-        if args.verb == "report":
-            return cmd_report(args)
-        if args.verb == "verify":
-            return cmd_verify(args)
+        own = {"check": cmd_check, "compare": cmd_compare, "report": cmd_report, "verify": cmd_verify}
+        if args.verb in own:
+            return own[args.verb](args)
         if args.verb == "serve":
             from .serve.server import serve
 
             return serve(args.folder, args.host, args.port, args.open, _print)
+        if args.verb == "follow":
+            from .follow.cli import cmd_follow
+
+            return cmd_follow(args, _print, _check_writable, _write_outputs)
         if args.verb == "batch":
             return study_cli.cmd_batch(args, _print)
         if args.verb == "envelope":

@@ -24,6 +24,7 @@ class Method(StrEnum):
     ANALYTIC = "analytic"
     LIMITED = "limited"
     OPTIMAL = "optimal"
+    FOLLOW = "follow"  # the live follower (htc-plan follow)
     FILE = "file"
 
 

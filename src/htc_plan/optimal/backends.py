@@ -44,6 +44,29 @@ class Task:
     on_iteration: Callable[[int, float], None] | None = None
     on_log: Callable[[str], None] | None = None
     features: Features = DEFAULT_FEATURES  # which optional terms and rows the problem declares
+    # physical (low, high) of named limit rows in the last END_INTERVALS intervals (a stop's
+    # rest at the end of its horizon); the banded back-end only
+    at_end: tuple[tuple[str, float, float], ...] = ()
+
+
+END_INTERVALS = 2  # Task.at_end bounds the rows of this many last intervals
+
+
+def row_bounds(task: Task, factors: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Scaled (low, high) of every row of every interval, (N, rows): the declared bounds times
+    factors, and task.at_end's in the last END_INTERVALS intervals."""
+    lo, hi = (np.tile(b, (task.grid.n, 1)) for b in bounds(task.k, factors, f=task.features))
+    if task.at_end:
+        d = declared(task.features)
+        scale = np.asarray(d.scales(task.k), dtype=float).ravel()
+        last = slice(max(task.grid.n - END_INTERVALS, 0), None)
+        for name, low, high in task.at_end:
+            rows = [i for i, row in enumerate(d.row_names) if row == name]
+            if not rows:
+                raise ValueError(f"{name} is not a limit row")
+            for i in rows:
+                lo[last, i], hi[last, i] = low / scale[i], high / scale[i]
+    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -208,6 +231,8 @@ class Shooting:
         self.n_vars, self.n_cons = self.nlpsol.n_vars, self.nlpsol.n_cons
 
     def solve(self, task: Task, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> Solution:
+        if task.at_end:
+            raise ValueError("bounds at the end of the horizon (Task.at_end) are for the banded back-end")
         n = task.grid.n
         w0 = shooting.pack(x, u, self.xs, self.us)
         lbx, ubx = np.full(len(w0), -np.inf), np.full(len(w0), np.inf)
@@ -237,7 +262,7 @@ class Banded:
         return self.solve_from(task, c0.ravel(), factors)
 
     def solve_from(self, task: Task, y0: np.ndarray, factors: Mapping[str, float]) -> Solution:
-        lo, hi = (np.tile(b, (task.grid.n, 1)) for b in bounds(task.k, factors, f=task.features))
+        lo, hi = row_bounds(task, factors)
         start = time.perf_counter()
         with sole_blas_thread():
             res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
@@ -258,8 +283,8 @@ class Banded:
         lbx, ubx = np.full(len(y), -np.inf), np.full(len(y), np.inf)
         fixed = spline.STRUCTURE.fixed
         lbx[:fixed] = ubx[:fixed] = y[:fixed]
-        lo, hi = bounds(task.k, factors, f=task.features)
-        r = nlpsol(task, y, lbx, ubx, np.tile(lo, task.grid.n), np.tile(hi, task.grid.n))
+        lo, hi = row_bounds(task, factors)
+        r = nlpsol(task, y, lbx, ubx, lo.ravel(), hi.ravel())
         return replace(self._solution(r.w, r.objective, r.status, r.iterations, r.solve_s), detail=r.detail,
                        duals=Duals.of_signed(r.lam_g.reshape(task.grid.n, -1), "ipopt"))
 

@@ -1,0 +1,6 @@
+"""The live follower (htc-plan follow): a setpoint each control cycle toward the G commanded now,
+with a verified controlled stop always held (follower.py)."""
+
+from .follower import Follower, FollowSettings, Setpoint
+
+__all__ = ["Follower", "FollowSettings", "Setpoint"]

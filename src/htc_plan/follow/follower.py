@@ -1,0 +1,227 @@
+"""The live follower: each control cycle, the next setpoint toward the G commanded now, with a
+verified stop to rest always held from the state it commands.
+
+    f = Follower(machine)                 # FollowSettings() unless given; at rest unless start given
+    sp = f.step(t, (gx, gy, gz))          # every cycle: the setpoint for t + 1/rate_hz
+    sp = f.step(t)                        # a cycle without a new command (the last one held)
+    f.stop()                              # the controlled stop, from the next cycle on
+
+Each cycle it solves the tracking horizon (`horizon.Horizon`, the command held over it, or its
+preview) from the current state, takes one cycle of its first jerks, checks that step's limit
+rows, and plans and verifies the stop from the state the step ends in (`horizon.Stopper`). Only
+then is the step commanded and that stop held. Where the solve fails, breaks a limit, finds no
+stop or takes longer than the cycle's deadline, the follower plays the next cycle of the stop it
+holds (checked already, and from a point on it the rest of it is a stop again): a fall-back.
+After MAX_FALLBACKS fall-backs in a row, on stop(), and when no command has come for
+watchdog_s, it follows the stop it holds to rest. Every switch is between motions of constant
+jerk from the same state, so angle, rate and acceleration stay continuous.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..model.machine import Machine
+from ..model.plan import achieved_g
+from ..optimal.declaration import Terms, bounds, data, declared
+from ..optimal.vectors import Reference
+from ..optimal.warmstart import quasi_static
+from .horizon import Horizon, Stopper
+from .motion import REST, Path, at_rest, step
+
+MAX_FALLBACKS = 10  # fall-backs in a row after which the follower stops
+SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
+
+
+@dataclass(frozen=True)
+class FollowSettings:
+    """rate_hz: control cycles per second; horizon_s, control_dt_s: the tracking horizon and its
+    control step; preview_s: how far ahead commands are known; watchdog_s: silence (s) after
+    which the follower stops; deadline_s: a cycle's compute time after which its answer is
+    discarded (default the cycle, 1/rate_hz); stop_onset_g_per_s: the stop's onset rate
+    (default the machine's Gz limit); max_iter: iterations per tracking solve."""
+
+    rate_hz: float = 50.0
+    horizon_s: float = 2.0
+    control_dt_s: float = 0.1
+    preview_s: float = 0.0
+    watchdog_s: float = 0.5
+    deadline_s: float | None = None
+    stop_onset_g_per_s: float | None = None
+    max_iter: int = 15
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """What to command for time t: the joints (ψ, ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈; rad, rad/s, rad/s²),
+    the jerks held until the next cycle (rad/s³), the G at the gimbal centre (g), the status
+    ("tracking", "fallback", "stopping", "at rest") and the cycle's compute time (s)."""
+
+    t: float
+    joints: tuple[float, ...]
+    jerks: tuple[float, float, float]
+    g: tuple[float, float, float]
+    status: str
+    compute_s: float
+
+
+@dataclass
+class Counts:
+    """What a follower's cycles came to: cycles, fall-backs (and why), deadline misses, stops and why."""
+
+    cycles: int = 0
+    fallbacks: int = 0
+    late: int = 0
+    reasons: dict[str, int] = field(default_factory=dict)
+    stops: list[tuple[float, str]] = field(default_factory=list)  # (time s, why)
+    compute_s: list[float] = field(default_factory=list)
+    rest_at: float | None = None
+
+
+class Follower:
+    """The live follower of a machine (see the module's text)."""
+
+    def __init__(self, machine: Machine, settings: FollowSettings | None = None, start: np.ndarray | None = None,
+                 t0: float = 0.0) -> None:
+        self.machine, self.settings = machine, settings or FollowSettings()
+        s = self.settings
+        n = max(1, round(s.horizon_s / s.control_dt_s))
+        self.track = Horizon(machine, s.horizon_s / n, n, s.max_iter)
+        self.stopper = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s)
+        self.x = np.zeros(8) if start is None else np.asarray(start, dtype=float).copy()
+        self.psi, self.t = 0.0, t0
+        self.command = np.array([0.0, 0.0, 1.0])
+        self.last_command_t = t0
+        self.counts = Counts()
+        self.stopping = False
+        self.plan: Path | None = None  # the last tracking solution, from the current state
+        self.k_step = data(machine, s.dt, Terms())
+        self.lo, self.hi = bounds(self.k_step, margin=1.0)
+        held, sol, _ = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s, max_iter=300).plan(self.x)
+        if held is None:
+            raise ValueError(f"no stop to rest from the start state (the stop's solve: {sol.status})")
+        self.held: Path = held
+        self.fail_next: str | None = None  # a failure to inject in the next cycle (tests)
+        self._consecutive = 0  # fall-backs in a row
+        self._next: tuple[np.ndarray, Path, Path] | None = None
+        self._jerks = np.zeros(3)
+        self.trace: list[tuple[float, Path]] = []  # (cycle start s, the motion over the cycle from its offset)
+
+    def stop(self, why: str = "stop commanded") -> None:
+        """Follow the held stop to rest from the next cycle on."""
+        if not self.stopping:
+            self.stopping = True
+            self.counts.stops.append((self.t, why))
+
+    def step(self, t: float, g: tuple[float, float, float] | np.ndarray | None = None,
+             preview: np.ndarray | None = None) -> Setpoint:
+        """The setpoint for t + 1/rate_hz from the command at t (None: none came this cycle);
+        preview: G commanded at the tracking horizon's nodes and midpoints, (2n+1, 3), where known."""
+        s = self.settings
+        start = time.perf_counter()
+        self.counts.cycles += 1
+        if g is not None:
+            self.command, self.last_command_t = np.asarray(g, dtype=float), t
+        elif t - self.last_command_t > s.watchdog_s:
+            self.stop(f"no command for {s.watchdog_s:g} s")
+        if self.stopping:
+            return self._along_held("at rest" if self.counts.rest_at is not None else "stopping", start)
+        reason = self.fail_next or self._try(preview)
+        self.fail_next = None
+        elapsed = time.perf_counter() - start
+        if reason is None and elapsed > (s.deadline_s or s.dt):
+            reason, self.counts.late = "late", self.counts.late + 1
+        if reason is None:
+            x1, self.held, self.plan = self._next
+            self._advance(Path(self.x, self._jerks[None, :], s.dt), x1)
+            self._consecutive = 0
+            return self._setpoint(self._jerks, "tracking", start)
+        self.counts.fallbacks += 1
+        self.counts.reasons[reason] = self.counts.reasons.get(reason, 0) + 1
+        self._consecutive += 1
+        if self._consecutive >= MAX_FALLBACKS:
+            self.stop(f"{MAX_FALLBACKS} fall-backs in a row ({reason})")
+        self.plan = None
+        return self._along_held("fallback", start)
+
+    def _try(self, preview: np.ndarray | None) -> str | None:
+        """One cycle's candidate: None when it is ready in self._next, else why not."""
+        s, hz = self.settings, self.track
+        g = preview if preview is not None else np.tile(self.command, (2 * hz.n + 1, 1))
+        guess = self._guess(g)
+        try:
+            sol = hz.solve(self.x, g, guess)
+        except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
+            return "solver error"
+        if not np.all(np.isfinite(sol.u)):
+            return "solver error"
+        u = sol.u[0]
+        x1 = step(self.x, u, s.dt)
+        if not self._step_keeps_limits(x1, u, g[0]):
+            return "step breaks a limit"
+        stop, _, _ = self.stopper.plan(x1, self.held.later(s.dt))
+        if stop is None:
+            return "no stop"
+        self._next, self._jerks = (x1, stop, Path(self.x, sol.u, hz.h).later(s.dt)), u
+        return None
+
+    def _guess(self, g: np.ndarray) -> np.ndarray:
+        """The warm start at the horizon's nodes: the last solution one cycle on; where there is
+        none, or where the arm rests in it while the command asks it to spin (rest is a stationary
+        point of the tracking error: |G| is flat in the arm's speed there), the steady states of
+        the command (quasi-static)."""
+        hz = self.track
+        if self.plan is not None:
+            guess = self.plan.guess(hz.grid, self.settings.dt)
+            if np.abs(guess[:, 0]).max() > SPINNING:
+                return guess
+        steady = quasi_static(self.machine, g[::2])
+        if np.abs(steady[:, 0]).max() <= SPINNING and self.plan is not None:
+            return self.plan.guess(hz.grid, self.settings.dt)
+        return steady
+
+    def _step_keeps_limits(self, x1: np.ndarray, u: np.ndarray, g: np.ndarray) -> bool:
+        """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end)."""
+        par = Reference.pack(start=g, mid=g, end=g)
+        rows = np.asarray(declared().values(self.x, u, x1, par, self.k_step), dtype=float).ravel()
+        return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi))
+
+    def _along_held(self, status: str, start: float) -> Setpoint:
+        """The next cycle of the held stop (and the stop from there is the rest of it); at its end,
+        rest (rates, accelerations and angles within motion.REST set to zero)."""
+        dt = self.settings.dt
+        x1, u = self.held.at(dt)
+        moved = self.held
+        if self.held.duration_s <= dt + 1e-12:
+            x1, u = np.where(np.abs(x1) <= REST, 0.0, x1), np.zeros(3)
+            if at_rest(x1) and self.counts.rest_at is None:
+                self.counts.rest_at = self.t + dt
+            self.held = Path(x1, np.zeros((1, 3)), dt)
+        else:
+            self.held = self.held.later(dt)
+        self._advance(moved, x1)
+        if self.counts.rest_at is not None:
+            status = "at rest"
+        return self._setpoint(u, status, start)
+
+    def _advance(self, path: Path, x1: np.ndarray) -> None:
+        """One cycle along path (its first dt s from its offset) to the state x1."""
+        dt = self.settings.dt
+        self.trace.append((self.t, path))
+        self.psi += path.arm_turn(dt)
+        self.x, self.t = x1, self.t + dt
+
+    def _setpoint(self, u: np.ndarray, status: str, start: float) -> Setpoint:
+        joints = np.concatenate([[self.psi], self.x])
+        g = achieved_g(joints[None, :], self.machine)[0]
+        took = time.perf_counter() - start
+        self.counts.compute_s.append(took)
+        return Setpoint(self.t, tuple(joints.tolist()), tuple(np.asarray(u, float).tolist()),  # type: ignore[arg-type]
+                        tuple(g.tolist()), status, took)  # type: ignore[arg-type]

@@ -1,0 +1,87 @@
+"""Motions of constant jerks on a uniform grid, as the follower commands them: exact states at
+any time along them, and their samples for `verify`.
+
+A state is the declaration's (ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈) with the arm's angle ψ beside it (which no
+limit or G depends on, but plan.csv has).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..model.machine import Machine
+from ..model.plan import Plan, make_plan
+from ..model.problem import Method
+from ..optimal.declaration import integrate
+from ..optimal.grid import Grid, dense, rollout
+
+REST = 1e-3  # at rest: every rate (rad/s) and acceleration (rad/s²) and roll and pitch (rad) within this
+
+
+def step(x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    """The state after dt s of constant jerks u (rad/s³) from x, exactly."""
+    return np.array(integrate(x, u, dt), dtype=float)
+
+
+def at_rest(x: np.ndarray, tol: float = REST) -> bool:
+    """Whether x is at rest: arm stopped, roll and pitch upright and still (within tol)."""
+    return bool(np.all(np.abs(x) <= tol))
+
+
+@dataclass(frozen=True)
+class Path:
+    """A motion from x0 under the jerks u (n, 3), each held h s, started offset s ago."""
+
+    x0: np.ndarray
+    u: np.ndarray
+    h: float
+    offset: float = 0.0
+
+    @cached_property
+    def nodes(self) -> np.ndarray:
+        return rollout(self.x0, self.u, self.h)
+
+    @property
+    def duration_s(self) -> float:
+        """What is left of it (s)."""
+        return len(self.u) * self.h - self.offset
+
+    def at(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """The state tau s from now and the jerks in force then (zero after its end)."""
+        t = self.offset + tau
+        k = int(min(max(t // self.h, 0), len(self.u) - 1))
+        x = self.nodes[k]
+        if t >= len(self.u) * self.h:
+            return step(x, self.u[k], self.h), np.zeros(3)
+        return step(x, self.u[k], t - k * self.h), self.u[k]
+
+    def arm_turn(self, tau: float) -> float:
+        """How far the arm turns (rad) in the next tau s."""
+        t = np.array([self.offset, min(self.offset + tau, len(self.u) * self.h)])
+        psi = dense(Grid(0.0, self.h, len(self.u)), self.nodes, self.u, t)[:, 0]
+        return float(psi[1] - psi[0]) + max(self.offset + tau - len(self.u) * self.h, 0.0) * float(self.at(tau)[0][0])
+
+    def later(self, tau: float) -> Path:
+        """The same motion tau s on."""
+        return Path(self.x0, self.u, self.h, self.offset + tau)
+
+    def guess(self, grid: Grid, tau: float = 0.0) -> np.ndarray:
+        """Its states at grid's nodes, tau s from now (a warm start; held at its end beyond it)."""
+        times = self.offset + tau + grid.h * np.arange(grid.n + 1)
+        end = len(self.u) * self.h
+        joints = dense(Grid(0.0, self.h, len(self.u)), self.nodes, self.u, np.minimum(times, end))
+        x = np.delete(joints, 0, axis=1)  # the arm's angle out: the state
+        x[times >= end, :] = self.at(self.duration_s)[0]
+        return x
+
+    def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
+        """What is left of it sampled at rate_hz (and at its end) as a plan, G demanded g_ref (3,)
+        throughout (default 1 g upright), for verify."""
+        t = np.unique(np.append(np.arange(0.0, self.duration_s, 1.0 / rate_hz), self.duration_s))
+        grid = Grid(0.0, self.h, len(self.u))
+        joints = dense(grid, self.nodes, self.u, np.minimum(t + self.offset, len(self.u) * self.h))
+        ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
+        return make_plan(t, joints, ref, machine, Method.FOLLOW)

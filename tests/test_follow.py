@@ -1,0 +1,224 @@
+"""The live follower (htc_plan.follow): replays keep every limit (verify and the independent
+checker of tests/oracle.py), every stop ends at rest within every limit, failures and lateness
+fall back to the held stop, silence stops the machine, and the follow verb's contracts."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from oracle import judge_plan
+
+from htc_plan.checks.verify import verify
+from htc_plan.follow import Follower, FollowSettings
+from htc_plan.follow.motion import REST
+from htc_plan.follow.replay import replay
+from htc_plan.model.machine import default_machine
+
+M = default_machine()
+
+
+def judged_clean(plan) -> None:  # noqa: ANN001
+    v = verify(plan, M)
+    assert v.ok, [c.name for c in v.violated]
+    assert judge_plan(plan) == [], [str(f) for f in judge_plan(plan)]
+
+
+def ends_at_rest(plan) -> None:  # noqa: ANN001
+    """The last sample at rest: arm stopped, roll and pitch upright and still, 1 g."""
+    last = plan.joints[-1, 1:]
+    assert np.all(np.abs(last) <= REST), last
+    assert np.allclose(plan.g[-1], [0.0, 0.0, 1.0], atol=1e-3)
+
+
+def accelerations_continuous(plan) -> None:  # noqa: ANN001
+    """No acceleration column jumps by more than its jerk limit allows over one output step."""
+    dt = float(np.diff(plan.t).max())
+    for col, j in ((2, M.arm), (5, M.roll), (8, M.pitch)):
+        assert np.abs(np.diff(plan.joints[:, col])).max() <= j.max_jerk * dt * (1 + 1e-6) + 2 * REST
+
+
+def test_a_short_demand_is_followed_within_every_limit_and_ends_at_rest(short_problem):
+    r = replay(short_problem)
+    judged_clean(r.plan)
+    ends_at_rest(r.plan)
+    accelerations_continuous(r.plan)
+    c = r.follower.counts
+    assert c.stops == [(pytest.approx(6.0, abs=0.03), "the demand ended")] and c.rest_at is not None
+    # it tracks: on the plateau at (0.5, 0.2, 2.5) g (2-4 s), from 1 s into it, within 0.05 g
+    on = (r.plan.t > 3.0) & (r.plan.t < 4.0)
+    assert np.abs(r.plan.g[on] - r.plan.g_ref[on]).max() < 0.05
+
+
+@pytest.mark.parametrize("at", [1.0, 2.5, 4.3])
+def test_a_stop_commanded_mid_flight_ends_at_rest_within_every_limit(short_problem, at):
+    r = replay(short_problem, stop_at=at)
+    judged_clean(r.plan)
+    ends_at_rest(r.plan)
+    accelerations_continuous(r.plan)
+    c = r.follower.counts
+    assert c.stops[0] == (pytest.approx(at, abs=0.021), f"stop commanded at {at:g} s")
+    assert c.rest_at is not None and c.rest_at - c.stops[0][0] < r.follower.stopper.horizon.n * 0.2 + 0.05
+
+
+def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_problem):
+    """Injected failures every 7th cycle: each one plays the held stop's next cycle, and the
+    follower goes on tracking from there; the whole motion keeps every limit."""
+    f = Follower(M, FollowSettings(), short_problem_start(short_problem))
+    demand = short_problem.demand
+    for i in range(250):
+        if i % 7 == 3:
+            f.fail_next = "injected"
+        sp = f.step(f.t, demand.sample(np.array([f.t]))[0])
+        assert sp.status == ("fallback" if i % 7 == 3 else "tracking")
+    assert f.counts.fallbacks == f.counts.reasons["injected"] == len([i for i in range(250) if i % 7 == 3])
+    assert f.counts.stops == []
+    judged_clean(trace_plan(f, demand))
+
+
+def test_a_follower_that_keeps_failing_stops(short_problem):
+    """Every cycle late (a deadline no solve can meet): MAX_FALLBACKS fall-backs, then the stop."""
+    from htc_plan.follow.follower import MAX_FALLBACKS
+
+    r = replay(short_problem, FollowSettings(deadline_s=1e-9))
+    c = r.follower.counts
+    assert c.late == MAX_FALLBACKS and c.stops[0][1] == f"{MAX_FALLBACKS} fall-backs in a row (late)"
+    judged_clean(r.plan)
+    ends_at_rest(r.plan)
+
+
+def test_silence_starts_the_stop_after_the_watchdog_time(short_problem):
+    f = Follower(M, FollowSettings(watchdog_s=0.3), short_problem_start(short_problem))
+    for _ in range(50):  # 1 s of commands
+        f.step(f.t, (0.0, 0.0, 1.4))
+    last = f.t - f.settings.dt
+    statuses = [f.step(f.t).status for _ in range(600)]
+    when, why = f.counts.stops[0]
+    assert why == "no command for 0.3 s" and when == pytest.approx(last + 0.3, abs=0.021)
+    assert statuses[-1] == "at rest" and "stopping" in statuses
+    ends_at_rest(trace_plan(f, short_problem.demand))
+
+
+def short_problem_start(problem):  # noqa: ANN001
+    from htc_plan.optimal.warmstart import initial_state
+
+    return initial_state(problem)
+
+
+def trace_plan(f, demand):  # noqa: ANN001
+    from htc_plan.follow.replay import sample
+    from htc_plan.model.plan import make_plan
+    from htc_plan.model.problem import Method
+
+    t = np.arange(0.0, f.t + 1e-9, 0.005)
+    return make_plan(t, sample(f, t), demand.sample(np.minimum(t, demand.t[-1])), M, Method.FOLLOW)
+
+
+def test_the_follow_verb_writes_plan_columns_and_summary_keys(tmp_path, short_problem):
+    demand = tmp_path / "d.csv"
+    rows = "\n".join(f"{t:g},{g[0]:g},{g[1]:g},{g[2]:g}" for t, g in zip(short_problem.demand.t,
+                                                                         short_problem.demand.g, strict=True))
+    demand.write_text("t,gx,gy,gz\n" + rows + "\n")
+    out, plan_out = tmp_path / "follow", tmp_path / "plan"
+    run = subprocess.run([sys.executable, "-m", "htc_plan.cli", "follow", str(demand), "--out", str(out),
+                          "--stop-at", "3"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "follower:" in run.stdout and "stop commanded at 3 s" in run.stdout
+    subprocess.run([sys.executable, "-m", "htc_plan.cli", "plan", str(demand), "--out", str(plan_out),
+                    "--method", "analytic", "--quiet"], check=False)
+    header = (out / "plan.csv").read_text().splitlines()[0]
+    assert header == (plan_out / "plan.csv").read_text().splitlines()[0]
+    summary, planned = (json.loads((d / "summary.json").read_text()) for d in (out, plan_out))
+    assert set(planned) <= set(summary) and summary["method"] == "follow" and summary["exit_code"] == 0
+    f = summary["follow"]
+    assert f["rate_hz"] == 50 and f["stops"] == [{"t_s": 3.0, "why": "stop commanded at 3 s"}]
+    assert f["time_to_rest_s"] > 0 and set(f["compute_ms"]) == {"p50", "p99", "max"}
+
+
+@pytest.mark.parametrize(("flag", "value", "rule"), [("--rate-hz", "0", "from 5 to 1000 Hz"),
+                                                      ("--preview", "x", "from 0 to 10 s"),
+                                                      ("--watchdog", "-1", "greater than 0")])
+def test_bad_follow_options_are_one_line_and_exit_2_with_nothing_written(tmp_path, flag, value, rule):
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "htc_plan.cli", "follow", "problems/paper-verification.toml",
+                          "--out", str(out), flag, value], capture_output=True, text=True)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1, run.stderr
+    assert flag in run.stderr and value in run.stderr and rule in run.stderr
+    assert not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["paper-verification", "lateral-frazier"])
+def test_replays_of_shipped_problems_keep_every_limit(name):
+    from conftest import PROBLEMS
+
+    from htc_plan.model.problem import load_problem
+
+    problem = load_problem(PROBLEMS / f"{name}.toml")
+    r = replay(problem, FollowSettings(deadline_s=1.0))  # generous: speed is measured in benchmarks/
+    judged_clean(r.plan)
+    ends_at_rest(r.plan)
+    assert r.follower.counts.late == 0 and r.follower.counts.fallbacks == 0
+
+
+@pytest.mark.slow
+def test_held_stops_from_states_reached_by_random_commands_keep_every_limit():
+    """1,000 held stops, from the states random pilot-like commands lead to (seeded), each judged
+    by the independent checker; and the last run's own stop ends at rest."""
+    rng = np.random.default_rng(26)
+    stops = []
+    while len(stops) < 1000:
+        f = Follower(M, FollowSettings(deadline_s=1.0))
+        g = np.array([0.0, 0.0, 1.0])
+        for i in range(int(rng.integers(100, 400))):
+            if i % 25 == 0:  # a new pilot command every half second
+                g = np.array([rng.uniform(-2, 2), rng.uniform(-1.5, 1.5), rng.uniform(1.0, 9.0)])
+            f.step(f.t, g)
+            if i % 5 == 0:
+                stops.append(f.held)
+    for held in stops[:1000]:
+        assert judge_plan(held.plan(M, 200.0)) == []
+        assert np.all(np.abs(held.at(held.duration_s)[0]) <= REST)
+
+
+def test_a_follower_without_a_problem_is_plain_data():
+    """The Python API: plain input (time, G) and output (a frozen setpoint of floats)."""
+    f = Follower(M)
+    sp = f.step(0.0, (0.0, 0.0, 1.5))
+    assert len(sp.joints) == 9 and len(sp.g) == 3 and len(sp.jerks) == 3
+    assert sp.status in ("tracking", "fallback") and sp.t == pytest.approx(0.02)
+    assert all(isinstance(v, float) for v in (*sp.joints, *sp.g, *sp.jerks))
+
+
+def test_bounds_at_the_end_of_a_horizon_hold_in_its_last_intervals_only():
+    """Task.at_end: a named row's physical bounds in the last END_INTERVALS intervals (scaled as
+    the solver sees them), the declared ones before; an unknown name is refused, and the
+    shooting back-end, which does not take them, refuses them."""
+    from htc_plan.optimal.backends import END_INTERVALS, Task, row_bounds
+    from htc_plan.optimal.declaration import Terms, bounds, data, declared
+    from htc_plan.optimal.grid import Grid
+
+    k = data(M, 0.1, Terms())
+    grid = Grid(0.0, 0.1, 6)
+    task = Task(grid, k, np.zeros((6, 9)), np.zeros(8), at_end=(("arm.speed", -0.01, 0.02),))
+    lo, hi = row_bounds(task, {})
+    i = declared().row_names.index("arm.speed")
+    scale = float(np.asarray(declared().scales(k)).ravel()[i])
+    plain = bounds(k, {})
+    assert np.allclose(lo[-END_INTERVALS:, i], -0.01 / scale) and np.allclose(hi[-END_INTERVALS:, i], 0.02 / scale)
+    assert np.allclose(lo[:-END_INTERVALS], plain[0]) and np.allclose(hi[:-END_INTERVALS], plain[1])
+    assert np.allclose(np.delete(lo[-1], i), np.delete(plain[0], i))
+    with pytest.raises(ValueError, match="not a limit row"):
+        row_bounds(Task(grid, k, np.zeros((6, 9)), np.zeros(8), at_end=(("arm.sped", 0, 1),)), {})
+
+
+def test_a_stop_from_nine_g_ends_at_rest_and_keeps_every_limit():
+    """The stop on its own, from the steady state at 9 g (cold: as a follower's first)."""
+    from htc_plan.follow.horizon import Stopper
+    from htc_plan.optimal.warmstart import quasi_static
+
+    path, sol, checked = Stopper(M, max_iter=300).plan(quasi_static(M, np.array([[0.0, 0.0, 9.0]]))[0])
+    assert sol.converged and checked.ok and path is not None
+    judged_clean(path.plan(M, 200.0))
+    assert np.all(np.abs(path.at(path.duration_s)[0]) <= REST)
