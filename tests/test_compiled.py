@@ -141,6 +141,22 @@ def test_blas_is_held_to_one_thread_during_a_solve_and_restored_after():
     assert [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"] == before
 
 
+def test_blas_is_held_to_one_thread_in_a_process_whose_first_solve_came_before_lapack_was_loaded():
+    """The BLAS libraries are found once a process: in a fresh process whose first limit comes
+    before anything loaded scipy's LAPACK, the limit still reaches its OpenBLAS."""
+    import subprocess
+    import sys
+
+    code = ("from htc_plan.optimal.buffered import sole_blas_thread\n"
+            "with sole_blas_thread(): pass\n"
+            "from threadpoolctl import threadpool_info\n"
+            "import scipy.linalg\n"
+            "with sole_blas_thread():\n"
+            "    print(sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[1]"
+
+
 def _recorded(monkeypatch) -> list[list[str]]:
     """The compiler command lines compiled.py runs, recorded (and run)."""
     import subprocess

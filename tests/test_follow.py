@@ -59,7 +59,7 @@ def test_a_stop_commanded_mid_flight_ends_at_rest_within_every_limit(short_probl
     accelerations_continuous(r.plan)
     c = r.follower.counts
     assert c.stops[0] == (pytest.approx(at, abs=0.021), f"stop commanded at {at:g} s")
-    assert c.rest_at is not None and c.rest_at - c.stops[0][0] < r.follower.stopper.horizon.n * 0.2 + 0.05
+    assert c.rest_at is not None and c.rest_at - c.stops[0][0] < 6.0  # the stop's horizon is 8 s
 
 
 def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_problem):
@@ -218,7 +218,24 @@ def test_a_stop_from_nine_g_ends_at_rest_and_keeps_every_limit():
     from htc_plan.follow.horizon import Stopper
     from htc_plan.optimal.warmstart import quasi_static
 
-    path, sol, checked = Stopper(M, max_iter=300).plan(quasi_static(M, np.array([[0.0, 0.0, 9.0]]))[0])
-    assert sol.converged and checked.ok and path is not None
+    path, sol = Stopper(M, max_iter=300).plan(quasi_static(M, np.array([[0.0, 0.0, 9.0]]))[0])
+    assert sol.converged and path is not None
     judged_clean(path.plan(M, 200.0))
     assert np.all(np.abs(path.at(path.duration_s)[0]) <= REST)
+
+
+def test_the_rest_cost_is_the_time_integral_of_the_scaled_distance_from_rest():
+    """declaration's "rest" term on a steady state: the arm at 1 rad/s and the cabin rolled by
+    0.2 rad for T s cost w·T·((1/ψ̇ scale)² + 0.2²) (Simpson's rule is exact on a constant), and
+    nothing where the weight is 0 (the term is not declared)."""
+    from htc_plan.optimal.declaration import Terms, cost_terms, data, features, state_scale
+    from htc_plan.optimal.vectors import State
+
+    n, h, w = 5, 0.4, 7.0
+    x = np.tile(State.pack(psi_d=1.0, psi_dd=0.0, phi=0.2, phi_d=0.0, phi_dd=0.0, theta=0.0, theta_d=0.0,
+                           theta_dd=0.0), (n + 1, 1))
+    terms = Terms(rest_weight=w)
+    costs = cost_terms(x, np.zeros((n, 3)), np.zeros((n, 9)), data(M, h, terms), features(M, terms))
+    scale = float(State.of(state_scale(M)).psi_d)
+    assert costs["rest"] == pytest.approx(w * n * h * ((1.0 / scale) ** 2 + 0.2**2), rel=1e-12)
+    assert "rest" not in cost_terms(x, np.zeros((n, 3)), np.zeros((n, 9)), data(M, h, Terms()), features(M, Terms()))

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..model.machine import Machine
 from ..model.plan import achieved_g
-from ..optimal.declaration import Terms, bounds, data, declared
+from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
 from .horizon import Horizon, Stopper
@@ -51,7 +51,7 @@ class FollowSettings:
     watchdog_s: float = 0.5
     deadline_s: float | None = None
     stop_onset_g_per_s: float | None = None
-    max_iter: int = 15
+    max_iter: int = 6
 
     @property
     def dt(self) -> float:
@@ -102,9 +102,9 @@ class Follower:
         self.counts = Counts()
         self.stopping = False
         self.plan: Path | None = None  # the last tracking solution, from the current state
-        self.k_step = data(machine, s.dt, Terms())
-        self.lo, self.hi = bounds(self.k_step, margin=1.0)
-        held, sol, _ = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s, max_iter=300).plan(self.x)
+        self.k_step, self.rows = data(machine, s.dt, Terms()), declared(features(machine, Terms()))
+        self.lo, self.hi = bounds(self.k_step, margin=1.0, f=features(machine, Terms()))
+        held, sol = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s, max_iter=300).plan(self.x)
         if held is None:
             raise ValueError(f"no stop to rest from the start state (the stop's solve: {sol.status})")
         self.held: Path = held
@@ -166,7 +166,7 @@ class Follower:
         x1 = step(self.x, u, s.dt)
         if not self._step_keeps_limits(x1, u, g[0]):
             return "step breaks a limit"
-        stop, _, _ = self.stopper.plan(x1, self.held.later(s.dt))
+        stop, _ = self.stopper.plan(x1, self.held.later(s.dt))
         if stop is None:
             return "no stop"
         self._next, self._jerks = (x1, stop, Path(self.x, sol.u, hz.h).later(s.dt)), u
@@ -190,16 +190,17 @@ class Follower:
     def _step_keeps_limits(self, x1: np.ndarray, u: np.ndarray, g: np.ndarray) -> bool:
         """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end)."""
         par = Reference.pack(start=g, mid=g, end=g)
-        rows = np.asarray(declared().values(self.x, u, x1, par, self.k_step), dtype=float).ravel()
+        rows = np.asarray(self.rows.values(self.x, u, x1, par, self.k_step), dtype=float).ravel()
         return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi))
 
     def _along_held(self, status: str, start: float) -> Setpoint:
-        """The next cycle of the held stop (and the stop from there is the rest of it); at its end,
-        rest (rates, accelerations and angles within motion.REST set to zero)."""
+        """The next cycle of the held stop (and the stop from there is the rest of it); where a stop
+        reaches rest (every rate, acceleration and angle within motion.REST), or at its end, they
+        are set to zero and held."""
         dt = self.settings.dt
         x1, u = self.held.at(dt)
         moved = self.held
-        if self.held.duration_s <= dt + 1e-12:
+        if self.held.duration_s <= dt + 1e-12 or (self.stopping and at_rest(x1)):
             x1, u = np.where(np.abs(x1) <= REST, 0.0, x1), np.zeros(3)
             if at_rest(x1) and self.counts.rest_at is None:
                 self.counts.rest_at = self.t + dt

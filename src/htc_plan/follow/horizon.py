@@ -21,17 +21,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks.verify import Verification, verify
 from ..model.machine import AXES, Machine
 from ..model.problem import Solver
 from ..optimal.backends import Banded, Options, Solution, Task
-from ..optimal.declaration import Terms, data
-from ..optimal.grid import Grid
-from ..optimal.vectors import Reference, State
-from .motion import REST, Path
+from ..optimal.buffered import Buffered
+from ..optimal.declaration import Terms, bounds, data, declared, features
+from ..optimal.grid import Grid, rollout
+from ..optimal.vectors import NPAR, Reference, State
+from .motion import REST, Path, at_rest
 
 ONSET_MARGIN = 0.9  # a stop's onset rows at this share of its onset limit
-TOL = 1e-6
+TOL = 1e-6  # the tracking horizon's tolerance
+STOP_STEP_S = 0.4  # the stop's control step (s): a stop needs to be feasible and smooth, not optimal
+STOP_TOL = 1e-4
+REST_WEIGHT = 100.0  # the stop's weight on the distance from rest (declaration.Terms.rest_weight), g²·s per unit
+STOP_ITERATIONS = 8  # a cycle's stop solve (warm-started from the last cycle's stop)
 
 
 def references(g: np.ndarray) -> np.ndarray:
@@ -47,12 +51,15 @@ class Horizon:
     h: float
     n: int
     max_iter: int
+    tol: float = TOL
+    terms: Terms = Terms()
 
     def __post_init__(self) -> None:
         self.grid = Grid(0.0, self.h, self.n)
-        terms = Terms()
+        terms = self.terms
         self.k = data(self.machine, self.h, terms)
-        self.backend = Banded(self.machine, self.grid, terms, Options(Solver.BANDED, self.max_iter, TOL, None, False))
+        options = Options(Solver.BANDED, self.max_iter, self.tol, None, False)
+        self.backend = Banded(self.machine, self.grid, terms, options)
 
     @property
     def times(self) -> np.ndarray:
@@ -68,19 +75,45 @@ class Horizon:
         return self.backend.solve(task, guess, np.zeros((self.n, 3)), factors or {})
 
 
+SUBSTEPS = 8  # a stop's limit rows are checked on this many sub-steps of each control step
+
+
+class RowCheck:
+    """Every declared limit row (by name, the machine's own bounds, no margin) of motions of n
+    intervals of h s, evaluated on SUBSTEPS sub-steps of each, at their start, midpoint and end:
+    the onset rates, G ranges, arm speed, joint accelerations, angles and jerks (and the cabin's
+    motion where the machine limits it) of the exact polynomials, about 60 points a second."""
+
+    def __init__(self, machine: Machine, h: float, n: int) -> None:
+        self.sub = h / SUBSTEPS
+        f = features(machine, Terms())
+        k = data(machine, self.sub, Terms())
+        self.fn = Buffered(declared(f).values, n * SUBSTEPS, [k], threads=1)
+        self.lo, self.hi = bounds(k, margin=1.0, f=f)
+        self.par = np.zeros((n * SUBSTEPS, NPAR))  # the demand enters no limit row
+
+    def holds(self, path: Path) -> bool:
+        u = np.repeat(path.u, SUBSTEPS, axis=0)
+        x = rollout(path.x0, u, self.sub)
+        rows = self.fn(x[:-1], u, x[1:], self.par)[0]
+        return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi))
+
+
 class Stopper:
     """The stop from any state: a Horizon of at most `seconds` s with rest at its end, each stop
-    verified on the output grid before it is handed out."""
+    checked on every limit row (RowCheck) and for rest at its end before it is handed out."""
 
-    def __init__(self, machine: Machine, h: float = 0.2, seconds: float | None = None,
-                 onset_g_per_s: float | None = None, check_hz: float = 100.0, max_iter: int = 30) -> None:
+    def __init__(self, machine: Machine, h: float = STOP_STEP_S, seconds: float | None = None,
+                 onset_g_per_s: float | None = None, max_iter: int = STOP_ITERATIONS,
+                 rest_weight: float = REST_WEIGHT) -> None:
         self.machine = machine
         self.onset = onset_g_per_s or machine.gz.max_onset  # |G| falls along z in a stop
         seconds = seconds or stop_seconds(machine, self.onset)
-        self.horizon = Horizon(machine, h, max(2, math.ceil(seconds / h)), max_iter)
+        n = max(2, math.ceil(seconds / h))
+        self.horizon = Horizon(machine, h, n, max_iter, STOP_TOL, Terms(rest_weight=rest_weight))
         self.factors = {f"{a}.onset": ONSET_MARGIN * min(1.0, self.onset / axis.max_onset)
                         for a, axis in zip(AXES, machine.axes, strict=True)}
-        self.check_hz = check_hz
+        self.check = RowCheck(machine, self.horizon.h, self.horizon.n)
         # two nodes within ±b of an angle, their accelerations within ±b: the rate between is within ~2b/h
         b = {"arm.speed": REST / 4, "arm.acceleration": REST / 4, "roll.angle": REST * h / 4,
              "roll.acceleration": REST / 4, "pitch.angle": REST * h / 4, "pitch.acceleration": REST / 4}
@@ -95,17 +128,18 @@ class Stopper:
         mag = np.maximum(g0 - ONSET_MARGIN * self.onset * self.horizon.times, 1.0)
         return np.column_stack([np.zeros_like(mag), np.zeros_like(mag), mag])
 
-    def plan(self, x0: np.ndarray, warm: Path | None = None) -> tuple[Path | None, Solution, Verification | None]:
-        """The stop from x0 (None where the solve fails or the stop breaks a limit), the solve and
-        the stop's verification; warm: an earlier stop, as the guess."""
+    def plan(self, x0: np.ndarray, warm: Path | None = None) -> tuple[Path | None, Solution]:
+        """The stop from x0 (None where the solve gives no finite point, or its point breaks a limit
+        row or ends away from rest: a point short of the optimum that keeps them is a stop all the
+        same) and the solve; warm: an earlier stop, as the guess."""
         hz = self.horizon
         guess = warm.guess(hz.grid) if warm is not None else np.tile(x0, (hz.n + 1, 1))
         sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end)
-        if not sol.converged:
-            return None, sol, None
+        if not np.all(np.isfinite(sol.u)):  # converged or not: a stop is wanted feasible, not optimal
+            return None, sol
         path = Path(x0, sol.u, hz.h)
-        checked = verify(path.plan(self.machine, self.check_hz), self.machine)
-        return (path if checked.ok else None), sol, checked
+        ok = self.check.holds(path) and at_rest(path.at(path.duration_s)[0])
+        return (path if ok else None), sol
 
 
 def stop_seconds(m: Machine, onset: float) -> float:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import AbstractContextManager
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -23,10 +24,22 @@ def sole_blas_thread() -> AbstractContextManager:
     """BLAS limited to one thread, and restored after (threadpoolctl): the interior-point method's
     BLAS calls are small (the banded Cholesky's, dot products), and OpenBLAS's idle threads spin
     for a while after each one, taking the cores from the evaluation threads (the ten-minute
-    sequence's solve 1.80 → 1.62 s, median of four runs each, on two cores)."""
-    from threadpoolctl import threadpool_limits
+    sequence's solve 1.80 → 1.62 s, median of four runs each, on two cores). The libraries are
+    found once a process (_blas): finding them reads the process's maps, 0.7 ms a call, as much
+    as a follower's whole tracking solve."""
+    return _blas().limit(limits=1, user_api="blas")
 
-    return threadpool_limits(limits=1, user_api="blas")
+
+@cache
+def _blas():  # noqa: ANN202 - threadpoolctl's ThreadpoolController
+    """The BLAS libraries of this process, once the banded solver's own (scipy's LAPACK, with an
+    OpenBLAS of its own) is loaded: a library loaded after the controller is made is not in it."""
+    from threadpoolctl import ThreadpoolController
+
+    from .bandsolve import lapack
+
+    lapack()
+    return ThreadpoolController()
 
 
 _POOL: dict[int, ThreadPoolExecutor] = {}

@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
+from types import MappingProxyType
 from typing import Any
 
 import casadi as ca
@@ -51,6 +52,7 @@ class Terms:
     rate_weight: float = 0.0  # on the head's squared angular rate |ω|² (g² per (rad/s)²)
     coupled_weight: float = 0.0  # on the squared cross-coupled angular acceleration (g² per (rad/s²)²)
     cone_deg: float = 0.0  # a misalignment of G within this cone costs nothing (|G| still tracked)
+    rest_weight: float = 0.0  # on the squared distance from rest, g² per unit (a stop's; state scales)
 
 
 def jerk_bound(m: Machine) -> float:
@@ -96,7 +98,8 @@ def data(m: Machine, h: float, terms: Terms) -> np.ndarray:
         point=terms.point_m, rate_weight=terms.rate_weight, coupled_weight=terms.coupled_weight,
         cone_chord2=2 * (1 - np.cos(np.radians(terms.cone_deg))),
         max_rate=m.cabin.max_rate if m.cabin.max_rate is not None else np.inf,
-        max_coupled=m.cabin.max_coupled if m.cabin.max_coupled is not None else np.inf)
+        max_coupled=m.cabin.max_coupled if m.cabin.max_coupled is not None else np.inf,
+        rest_weight=terms.rest_weight)
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,7 @@ class Features:
     cabin_limits: bool = False  # the limit rows on the cabin's angular rate and cross-coupling
     cone: bool = False  # the direction tolerance of the tracking error
     offset: bool = False  # the demand is for a cabin point away from the gimbal centre
+    rest: bool = False  # the distance-from-rest cost term (the follower's stop)
 
 
 DEFAULT_FEATURES = Features()
@@ -197,7 +201,7 @@ DEFAULT_FEATURES = Features()
 def features(m: Machine, terms: Terms) -> Features:
     return Features(terms.rate_weight > 0 or terms.coupled_weight > 0,
                     m.cabin.max_rate is not None or m.cabin.max_coupled is not None, terms.cone_deg > 0,
-                    any(terms.point_m))
+                    any(terms.point_m), terms.rest_weight > 0)
 
 
 def stage(x0: Vector, u: Vector, x1: Vector, p: Vector, c: Data, f: Features = DEFAULT_FEATURES) -> Stage:
@@ -224,8 +228,16 @@ def stage(x0: Vector, u: Vector, x1: Vector, p: Vector, c: Data, f: Features = D
     if f.motion_costs:
         costs["head rate"] = c.rate_weight * simpson(lambda x, ref: ca.sumsqr(motion_at(x)[0]))
         costs["cross-coupling"] = c.coupled_weight * simpson(lambda x, ref: ca.sumsqr(motion_at(x)[1]))
+    def from_rest(x: Any, ref: Any) -> Any:  # the arm's speed, roll's and pitch's angle, rate and acceleration
+        s = State.of(x)
+        return ((s.psi_d / xs.psi_d) ** 2 + s.phi**2 + s.theta**2 + (s.phi_d / xs.phi_d) ** 2
+                + (s.theta_d / xs.theta_d) ** 2 + (s.phi_dd / xs.phi_dd) ** 2 + (s.theta_dd / xs.theta_dd) ** 2)
+
+    xs = State.of(c.x_scale)
+    if f.rest:  # how far from rest, over the states' scales (not the arm's acceleration: it brakes freely)
+        costs["rest"] = c.rest_weight * simpson(from_rest)
     onsets = [onset_of(x, u, c) for x in (x0, xm, x1)]
-    e, j, xs, us = State.of(x1), Controls.of(u), State.of(c.x_scale), Controls.of(c.u_scale)  # at the end
+    e, j, us = State.of(x1), Controls.of(u), Controls.of(c.u_scale)  # at the end
     rows = (
         *(Row(f"{a}.onset", rate[i], -c.onset[i], c.onset[i], c.onset[i])
           for rate in onsets for i, a in enumerate(AXES)),  # at the start, midpoint and end
@@ -304,13 +316,15 @@ def bounds(k: np.ndarray, factors: Mapping[str, float] | None = None, margin: fl
     return lo * scale, hi * scale
 
 
-def limits(m: Machine) -> dict[str, tuple[float, float]]:
-    """Each declared limit's physical (low, high) for machine m, by name."""
+@lru_cache(maxsize=16)
+def limits(m: Machine) -> Mapping[str, tuple[float, float]]:
+    """Each declared limit's physical (low, high) for machine m, by name (read-only; kept per
+    machine: every warm start asks, a follower twice a cycle)."""
     k = data(m, 1.0, Terms())
     scale = np.asarray(declared().scales(k), dtype=float).ravel()
     lo, hi = bounds(k, margin=1.0)
     pairs = zip(declared().row_names, lo * scale, hi * scale, strict=True)
-    return {name: (float(a), float(b)) for name, a, b in pairs}  # onset rows twice, same bounds
+    return MappingProxyType({name: (float(a), float(b)) for name, a, b in pairs})  # onset rows twice, same bounds
 
 
 def tightened(factors: Mapping[str, float], broken: Mapping[str, float]) -> dict[str, float]:

@@ -154,6 +154,7 @@ class Data(View):
     cone_chord2 = Part()  # 2·(1 − cos cone): the squared chord of the cone's half-angle
     max_rate = Part()  # rad/s (inf: no limit)
     max_coupled = Part()  # rad/s²
+    rest_weight = Part()  # on the squared distance from rest (a stop's: arm stopped, cabin upright)
 
 
 NX, NU, NPAR, NDATA = State.SIZE, Controls.SIZE, Reference.SIZE, Data.SIZE

@@ -71,7 +71,7 @@ def body(result: Result, plan_id: str, extra: dict[str, object] | None = None) -
     text report, and links to the plan's files."""
     m = result.problem.machine
     return {**result.summary(**(extra or {})), "samples": samples(result), "pose": pose(result, m),
-            "joint_limits": limits(m),
+            "joint_limits": dict(limits(m)),
             "text": plan_text(result.problem, result.plan, result.verification, result.findings, result.reading,
                               result.verdict),
             "links": {name: f"/api/plans/{plan_id}/{name}" for name in ("plan.csv", "summary.json", "report.html")}}
