@@ -239,3 +239,51 @@ def test_the_rest_cost_is_the_time_integral_of_the_scaled_distance_from_rest():
     scale = float(State.of(state_scale(M)).psi_d)
     assert costs["rest"] == pytest.approx(w * n * h * ((1.0 / scale) ** 2 + 0.2**2), rel=1e-12)
     assert "rest" not in cost_terms(x, np.zeros((n, 3)), np.zeros((n, 9)), data(M, h, Terms()), features(M, Terms()))
+
+
+def test_the_live_baseline_sees_no_command_before_its_time(short_problem):
+    """Causal: a demand changed from 3 s on leaves the baseline's motion up to 3 s as it was
+    (the paper's forward march, no time reversal), and changes it after."""
+    from dataclasses import replace
+
+    from htc_plan.follow.baseline import live_baseline
+    from htc_plan.model.demand import Demand
+
+    t = short_problem.demand.grid(short_problem.rate_hz)
+    g = short_problem.demand.sample(t)
+    changed = g.copy()
+    changed[t >= 3.0] = [0.0, 0.0, 4.0]
+    a, b = (live_baseline(replace(short_problem, demand=Demand(t, x))) for x in (g, changed))
+    before = a.t < 3.0 - 1e-9
+    assert np.array_equal(a.joints[before], b.joints[before])
+    assert not np.allclose(a.joints[~before], b.joints[~before])
+
+
+def test_the_live_baseline_keeps_the_joint_limits_and_breaks_an_onset_limit_the_follower_keeps(verification_problem):
+    """On the verification profile (a 3 g/s ramp to 6 g) the baseline's joints stay within their
+    limits (judged from its angle columns), while its uncompensated tangential load breaks the
+    Gx onset limit; the follower's plan of the same commands keeps every limit (the slow replay
+    test) and the summary says both."""
+    from htc_plan.follow.baseline import live_baseline
+
+    plan = live_baseline(verification_problem)
+    joints = {"arm.acceleration", "roll.acceleration", "pitch.acceleration", "arm.speed", "roll.angle", "pitch.angle"}
+    assert [f for f in judge_plan(plan) if f.name in joints] == []
+    assert "gx.onset" in [c.name for c in verify(plan, M).violated]
+
+
+def test_the_forward_march_is_the_analytic_arm_where_g_only_rises_and_restarts_where_it_falls():
+    """model.inverse.arm_march: on a rising |G| (no offset to reverse) it is arm_reversal itself;
+    where |G| falls faster than 6.8 can follow it restarts at the quasi-static speed k^¼ (eq 6.9)."""
+    from htc_plan.model.inverse import arm_k, arm_march, arm_reversal
+
+    dt = 0.005
+    t = np.arange(0.0, 4.0, dt)
+    rising = np.column_stack([0 * t, 0 * t, 1.4 + np.minimum(t, 2.0)])
+    k = arm_k(rising, M.arm_length_m, M.gravity_m_per_s2)
+    assert np.array_equal(arm_march(k, dt)[0], arm_reversal(k, dt)[0])
+    falling = np.column_stack([0 * t, 0 * t, np.where(t < 1.0, 6.0, 2.0)])
+    k = arm_k(falling, M.arm_length_m, M.gravity_m_per_s2)
+    w, a = arm_march(k, dt)
+    after = t >= 1.0
+    assert np.allclose(w[after], k[after] ** 0.25) and np.allclose(a[after], 0.0, atol=1e-12)

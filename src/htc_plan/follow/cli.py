@@ -56,7 +56,7 @@ def cmd_follow(args: argparse.Namespace, print_: Callable[[str], None], check_ou
 
 def follow_text(f: dict) -> str:
     """The follow block in words."""
-    ms = f["compute_ms"]
+    ms, b = f["compute_ms"], f["live_baseline"]
     stops = "; ".join(f"{s['why']} at {s['t_s']:.2f} s" for s in f["stops"]) or "none"
     rest = f"{f['time_to_rest_s']:.2f} s" if f["time_to_rest_s"] is not None else "not reached"
     return (f"follower: {f['cycles']} cycles at {f['rate_hz']:g} Hz, horizon {f['horizon_s']:g} s, "
@@ -65,4 +65,7 @@ def follow_text(f: dict) -> str:
             f"{f['deadline_misses']} deadline misses, {f['fallbacks']} fall-backs\n"
             f"  stops: {stops}; time to rest {rest}\n"
             f"  tracking over the demand: largest |G error| {f['tracking']['max_error_g']:.3f} g, "
-            f"RMS {f['tracking']['rms_error_g']:.3f} g")
+            f"RMS {f['tracking']['rms_error_g']:.3f} g\n"
+            f"  the live baseline (the paper's method on the commands as they come): largest "
+            f"{b['max_error_g']:.3f} g, RMS {b['rms_error_g']:.3f} g, "
+            + (f"breaks {', '.join(b['violated'])}" if b["violated"] else "keeps every limit"))

@@ -33,29 +33,39 @@ from .horizon import Horizon, Stopper
 from .motion import REST, Path, at_rest, step
 
 MAX_FALLBACKS = 10  # fall-backs in a row after which the follower stops
+BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 
 
 @dataclass(frozen=True)
 class FollowSettings:
-    """rate_hz: control cycles per second; horizon_s, control_dt_s: the tracking horizon and its
-    control step; preview_s: how far ahead commands are known; watchdog_s: silence (s) after
-    which the follower stops; deadline_s: a cycle's compute time after which its answer is
-    discarded (default the cycle, 1/rate_hz); stop_onset_g_per_s: the stop's onset rate
-    (default the machine's Gz limit); max_iter: iterations per tracking solve."""
+    """rate_hz: control cycles per second; horizon_s, control_dt_s: the tracking horizon (default
+    2 s past the preview) and its control step; preview_s: how far ahead commands are known;
+    watchdog_s: silence (s) after which the follower stops; extrapolate_s: how far the command
+    is extrapolated at its last rate of change where no preview is given (0: held); deadline_s:
+    a cycle's compute time after which its answer is discarded (default the cycle, 1/rate_hz);
+    stop_onset_g_per_s: the stop's onset rate (default the machine's Gz limit); max_iter:
+    iterations per tracking solve."""
 
     rate_hz: float = 50.0
-    horizon_s: float = 2.0
+    horizon_s: float | None = None
     control_dt_s: float = 0.1
     preview_s: float = 0.0
     watchdog_s: float = 0.5
     deadline_s: float | None = None
     stop_onset_g_per_s: float | None = None
     max_iter: int = 6
+    extrapolate_s: float = 0.3
 
     @property
     def dt(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def horizon(self) -> float:
+        """The tracking horizon (s): horizon_s, else BEYOND_PREVIEW_S past the preview (an end
+        within the preview's reach leaves the last of it unused: nothing after it is weighed)."""
+        return self.horizon_s if self.horizon_s is not None else self.preview_s + BEYOND_PREVIEW_S
 
 
 @dataclass(frozen=True)
@@ -92,12 +102,12 @@ class Follower:
                  t0: float = 0.0) -> None:
         self.machine, self.settings = machine, settings or FollowSettings()
         s = self.settings
-        n = max(1, round(s.horizon_s / s.control_dt_s))
-        self.track = Horizon(machine, s.horizon_s / n, n, s.max_iter)
+        n = max(1, round(s.horizon / s.control_dt_s))
+        self.track = Horizon(machine, s.horizon / n, n, s.max_iter)
         self.stopper = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s)
         self.x = np.zeros(8) if start is None else np.asarray(start, dtype=float).copy()
         self.psi, self.t = 0.0, t0
-        self.command = np.array([0.0, 0.0, 1.0])
+        self.command, self.slope = np.array([0.0, 0.0, 1.0]), np.zeros(3)  # g, g/s
         self.last_command_t = t0
         self.counts = Counts()
         self.stopping = False
@@ -128,7 +138,10 @@ class Follower:
         start = time.perf_counter()
         self.counts.cycles += 1
         if g is not None:
-            self.command, self.last_command_t = np.asarray(g, dtype=float), t
+            g = np.asarray(g, dtype=float)
+            gap = t - self.last_command_t
+            self.slope = (g - self.command) / gap if gap > 0 and self.counts.cycles > 1 else np.zeros(3)
+            self.command, self.last_command_t = g, t
         elif t - self.last_command_t > s.watchdog_s:
             self.stop(f"no command for {s.watchdog_s:g} s")
         if self.stopping:
@@ -154,7 +167,7 @@ class Follower:
     def _try(self, preview: np.ndarray | None) -> str | None:
         """One cycle's candidate: None when it is ready in self._next, else why not."""
         s, hz = self.settings, self.track
-        g = preview if preview is not None else np.tile(self.command, (2 * hz.n + 1, 1))
+        g = preview if preview is not None else self._extrapolated()
         guess = self._guess(g)
         try:
             sol = hz.solve(self.x, g, guess)
@@ -171,6 +184,12 @@ class Follower:
             return "no stop"
         self._next, self._jerks = (x1, stop, Path(self.x, sol.u, hz.h).later(s.dt)), u
         return None
+
+    def _extrapolated(self) -> np.ndarray:
+        """The command over the horizon's nodes and midpoints (2n+1, 3) where nothing of its future
+        is known: moving on at its last rate of change for extrapolate_s, then held."""
+        tau = np.minimum(self.track.times, self.settings.extrapolate_s)[:, None]
+        return self.command + self.slope * tau
 
     def _guess(self, g: np.ndarray) -> np.ndarray:
         """The warm start at the horizon's nodes: the last solution one cycle on; where there is

@@ -1,6 +1,8 @@
 """A problem's demand replayed as a live command stream: the follower sees each command only at
 its time (and preview_s ahead where asked), cycle after cycle; after the demand's end, and at
 stop_at, it stops; the motion it commanded, sampled at the problem's output rate, is the plan.
+After the demand's end there is nothing to follow: the plan's demanded G is the stop's own G
+there (during a stop at stop_at, within the demand, it is the demand).
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.plan import Plan, make_plan
+from ..model.plan import Plan, achieved_g, make_plan
 from ..model.problem import Method, Problem
 from ..optimal.warmstart import initial_state
 from .follower import Follower, FollowSettings
@@ -18,16 +20,28 @@ from .follower import Follower, FollowSettings
 AFTER_S = 30.0  # the longest a stop after the demand's end is followed for
 
 
+def errors(plan: Plan, problem: Problem) -> dict[str, float]:
+    """The largest and RMS |G − demand| (g) of plan over the demand's own time."""
+    inside = plan.t <= float(problem.demand.t[-1]) + 1e-9
+    err = np.linalg.norm(plan.g - plan.g_ref, axis=1)[inside]
+    return {"max_error_g": float(err.max()) if err.size else 0.0,
+            "rms_error_g": float(np.sqrt(np.mean(err**2))) if err.size else 0.0}
+
+
 def report(r: Replay, problem: Problem) -> dict[str, object]:
     """summary.json's follow block: cycle rate, horizon, preview, compute time per cycle, deadline
-    misses, fall-backs and why, stops and why, time to rest, and the tracking over the demand."""
+    misses, fall-backs and why, stops and why, time to rest, the tracking over the demand, and the
+    live baseline's on the same commands (baseline.py) with the limits it breaks."""
+    from ..checks.verify import verify
+    from .baseline import live_baseline
+
     f, s = r.follower, r.follower.settings
     c = np.array(f.counts.compute_s) * 1e3
-    inside = r.plan.t <= float(problem.demand.t[-1]) + 1e-9
-    err = np.linalg.norm(r.plan.g - r.plan.g_ref, axis=1)[inside]
+    base = live_baseline(problem)
+    checked = verify(base, problem.machine)
     last_stop = f.counts.stops[-1][0] if f.counts.stops else None
     return {
-        "rate_hz": s.rate_hz, "horizon_s": s.horizon_s, "control_dt_s": s.control_dt_s, "preview_s": s.preview_s,
+        "rate_hz": s.rate_hz, "horizon_s": s.horizon, "control_dt_s": s.control_dt_s, "preview_s": s.preview_s,
         "watchdog_s": s.watchdog_s, "cycles": f.counts.cycles,
         "compute_ms": {"p50": float(np.median(c)), "p99": float(np.percentile(c, 99)), "max": float(c.max())},
         "deadline_s": s.deadline_s or s.dt, "deadline_misses": f.counts.late, "fallbacks": f.counts.fallbacks,
@@ -35,8 +49,9 @@ def report(r: Replay, problem: Problem) -> dict[str, object]:
         "stops": [{"t_s": round(t, 6), "why": why} for t, why in f.counts.stops],
         "time_to_rest_s": (f.counts.rest_at - last_stop) if f.counts.rest_at is not None and last_stop is not None
         else None,
-        "tracking": {"max_error_g": float(err.max()) if err.size else 0.0,
-                     "rms_error_g": float(np.sqrt(np.mean(err**2))) if err.size else 0.0},
+        "tracking": errors(r.plan, problem),
+        "live_baseline": {**errors(base, problem), "limits_kept": checked.ok,
+                          "violated": [v.name for v in checked.violated]},
         "wall_s": r.wall_s,
     }
 
@@ -74,8 +89,10 @@ def replay(problem: Problem, settings: FollowSettings | None = None, stop_at: fl
         f.step(t, demand.sample(np.array([t]))[0], preview)
     t_out = np.arange(t0, f.t + 1e-9, 1.0 / problem.rate_hz)
     joints = sample(f, t_out)
-    g_ref = demand.sample(np.minimum(t_out, t_end))  # after its end, its last command held
-    settings_out = {"rate_hz": s.rate_hz, "horizon_s": s.horizon_s, "preview_s": s.preview_s}
+    settings_out = {"rate_hz": s.rate_hz, "horizon_s": s.horizon, "preview_s": s.preview_s}
+    g_ref = demand.sample(np.minimum(t_out, t_end))
+    after = t_out > t_end  # no demand after its end: the G of the stop stands for it (nothing to follow)
+    g_ref[after] = achieved_g(joints[after], problem.machine, problem.point_m)
     plan = make_plan(t_out, joints, g_ref, problem.machine, Method.FOLLOW, None, settings_out, problem.point_m)
     return Replay(plan, f, time.perf_counter() - wall)
 

@@ -112,6 +112,14 @@ def _march(k: np.ndarray, dt: float, skip_repeats: bool = True) -> tuple[np.ndar
     return np.array(w), np.array(a), np.array(reset)
 
 
+def arm_march(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arm speed and acceleration (rad/s, rad/s²) by the forward march of 6.8 alone, each sample
+    from the ones before it (what can be done live, without the demand's future): where |G|
+    falls faster than the march can follow, it restarts at the quasi-static speed."""
+    w, a, _ = _march(k, dt)
+    return w, a
+
+
 def arm_reversal(k: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Arm speed and acceleration (rad/s, rad/s²) exact in |G|, by a backward then a forward pass.
 
