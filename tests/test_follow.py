@@ -287,3 +287,37 @@ def test_the_forward_march_is_the_analytic_arm_where_g_only_rises_and_restarts_w
     w, a = arm_march(k, dt)
     after = t >= 1.0
     assert np.allclose(w[after], k[after] ** 0.25) and np.allclose(a[after], 0.0, atol=1e-12)
+
+
+def test_a_machine_files_gentler_stop_onset_is_kept_through_the_stop(tmp_path):
+    """[stop] onset_g_per_s = 2: a stop from the steady state at 6 g changes every G axis by at
+    most 2 g/s (measured on the stop's own G at 200 Hz) and so takes at least (6 − 1)/2 s to
+    reach 1 g; the file's key is checked as every machine key is, and written back."""
+    from htc_plan.follow.horizon import Stopper
+    from htc_plan.model.errors import ProblemError
+    from htc_plan.model.machine import load_machine, machine_toml
+    from htc_plan.optimal.warmstart import quasi_static
+
+    path = tmp_path / "gentle.toml"
+    text = (htc07_file().read_text() + "\n[stop]\nonset_g_per_s = 2.0\n")
+    path.write_text(text)
+    gentle = load_machine(path)
+    assert gentle.stop_onset == 2.0 and "[stop]" in machine_toml(gentle)
+    stop, _ = Stopper(gentle, onset_g_per_s=gentle.stop_onset, max_iter=300).plan(
+        quasi_static(gentle, np.array([[0.0, 0.0, 6.0]]))[0])
+    plan = stop.plan(gentle, 200.0)
+    onset = np.abs(np.diff(plan.g, axis=0)).max(axis=0) * 200.0
+    assert onset.max() <= 2.0 * 1.001, onset
+    mag = np.linalg.norm(plan.g, axis=1)
+    assert plan.t[np.argmax(mag < 1.01)] >= 2.5
+    path.write_text(text.replace("onset_g_per_s = 2.0", "onset_g_per_s = -1"))
+    with pytest.raises(ProblemError, match="onset_g_per_s"):
+        load_machine(path)
+
+
+def htc07_file():  # noqa: ANN201
+    from pathlib import Path
+
+    import htc_plan
+
+    return Path(htc_plan.__file__).parent / "machines" / "htc-07.toml"

@@ -44,7 +44,8 @@ class FollowSettings:
     watchdog_s: silence (s) after which the follower stops; extrapolate_s: how far the command
     is extrapolated at its last rate of change where no preview is given (0: held); deadline_s:
     a cycle's compute time after which its answer is discarded (default the cycle, 1/rate_hz);
-    stop_onset_g_per_s: the stop's onset rate (default the machine's Gz limit); max_iter:
+    stop_onset_g_per_s: the stop's onset rate (default the machine file's [stop] onset_g_per_s,
+    else its Gz limit); max_iter:
     iterations per tracking solve."""
 
     rate_hz: float = 50.0
@@ -104,7 +105,7 @@ class Follower:
         s = self.settings
         n = max(1, round(s.horizon / s.control_dt_s))
         self.track = Horizon(machine, s.horizon / n, n, s.max_iter)
-        self.stopper = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s)
+        self.stopper = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s or machine.stop_onset)
         self.x = np.zeros(8) if start is None else np.asarray(start, dtype=float).copy()
         self.psi, self.t = 0.0, t0
         self.command, self.slope = np.array([0.0, 0.0, 1.0]), np.zeros(3)  # g, g/s
@@ -114,7 +115,8 @@ class Follower:
         self.plan: Path | None = None  # the last tracking solution, from the current state
         self.k_step, self.rows = data(machine, s.dt, Terms()), declared(features(machine, Terms()))
         self.lo, self.hi = bounds(self.k_step, margin=1.0, f=features(machine, Terms()))
-        held, sol = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s, max_iter=300).plan(self.x)
+        held, sol = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s or machine.stop_onset,
+                            max_iter=300).plan(self.x)
         if held is None:
             raise ValueError(f"no stop to rest from the start state (the stop's solve: {sol.status})")
         self.held: Path = held

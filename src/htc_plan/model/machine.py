@@ -67,6 +67,7 @@ class Machine:
     source: str = ""
     points: tuple[tuple[str, tuple[float, float, float]], ...] = (("head", (0.0, 0.0, 0.0)),)
     cabin: CabinLimits = CabinLimits()
+    stop_onset: float | None = None  # [stop] onset_g_per_s: a controlled stop's onset rate (g/s); None: the Gz limit
 
     def point(self, name: str) -> tuple[float, float, float]:
         """A named cabin point's offset from the gimbal centre (m, cabin axes)."""
@@ -125,7 +126,8 @@ def machine_data(machine: Machine) -> dict[str, object]:
             "points": {n: list(p) for n, p in machine.points},
             **{j.name: joint(j) for j in machine.joints},
             **{a.name: {"min_g": a.min_g, "max_g": a.max_g, "max_onset_g_per_s": a.max_onset} for a in machine.axes},
-            "cabin": {k: v for k, v in cabin.items() if v is not None}}
+            "cabin": {k: v for k, v in cabin.items() if v is not None},
+            **({"stop": {"onset_g_per_s": machine.stop_onset}} if machine.stop_onset is not None else {})}
 
 
 def machine_toml(machine: Machine) -> str:
@@ -152,7 +154,7 @@ def read_machine(data: dict[str, object], file: str, name: str = "machine") -> M
     ProblemError naming file, the first bad key, its value and the rule. name: where the file
     has none."""
     top = Table(file, data)
-    top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", "points", "cabin", *JOINTS, *AXES])
+    top.check_keys(["name", "arm_length_m", "gravity_m_per_s2", "points", "cabin", "stop", *JOINTS, *AXES])
     arm_length = top.number("arm_length_m", positive=True, high=1000.0)
     gravity = top.number("gravity_m_per_s2", 9.81, positive=True, high=1000.0)
 
@@ -199,6 +201,9 @@ def read_machine(data: dict[str, object], file: str, name: str = "machine") -> M
     cab.check_keys(["max_rate_rad_per_s", "max_cross_coupled_rad_per_s2"])
     cabin = CabinLimits(*(cab.number(k, positive=True, high=1e3) if cab.has(k) else None
                           for k in ("max_rate_rad_per_s", "max_cross_coupled_rad_per_s2")))
+    stop = top.table("stop")
+    stop.check_keys(["onset_g_per_s"])
+    stop_onset = stop.number("onset_g_per_s", positive=True, high=1e3) if stop.has("onset_g_per_s") else None
     return Machine(
         name=top.string("name", name),
         arm_length_m=arm_length,
@@ -212,4 +217,5 @@ def read_machine(data: dict[str, object], file: str, name: str = "machine") -> M
         source=file,
         points=tuple(points.items()),  # type: ignore[arg-type]
         cabin=cabin,
+        stop_onset=stop_onset,
     )
