@@ -118,7 +118,7 @@ def _stage_terms(z: ca.SX, p: ca.SX, k: ca.SX, f: Features) -> tuple[ca.SX, ca.S
     c = Data.of(k)
     xs = State.of(c.x_scale)
     cs = ca.vertcat(xs.psi_d, xs.phi, xs.theta)
-    x0, x1, u = _window_states(z * ca.repmat(cs, KNOTS, 2), c.h)
+    x0, x1, u = _window_states(z * ca.repmat(cs, KNOTS, 1), c.h)
     s = stage(x0, u, x1, p, c, f)
     return s.cost, scaled_rows(s)
 
