@@ -95,8 +95,12 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _follow_parser(sub: argparse._SubParsersAction) -> None:
-    f = sub.add_parser("follow", help="replay a problem's demand as a live command stream to the live follower")
-    f.add_argument("file", help="problem .toml or demand .csv")
+    f = sub.add_parser("follow", help="the live follower: a problem's demand replayed as a live command stream, "
+                       "or a flight simulator's commands over UDP")
+    f.add_argument("file", nargs="?", help="problem .toml or demand .csv to replay")
+    f.add_argument("--udp", metavar="HOST:PORT", help="follow commands from UDP datagrams on HOST:PORT (README: "
+                   "the format), e.g. 127.0.0.1:7010")
+    f.add_argument("--machine", help="machine of a --udp session: 'HTC-07' (default) or a machine .toml")
     f.add_argument("--out", type=Path, required=True, help="folder for plan.csv and summary.json")
     f.add_argument("--rate-hz", dest="rate_hz", default="50", metavar="HZ", help="control cycles per second (50)")
     f.add_argument("--preview", dest="preview_s", default="0", metavar="S",

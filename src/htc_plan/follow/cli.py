@@ -1,6 +1,8 @@
-"""The follow verb of the htc-plan command: a problem's demand replayed as a live command stream.
+"""The follow verb of the htc-plan command: a problem's demand replayed as a live command stream,
+or a flight simulator's commands taken live over UDP (udp.py).
 
     htc-plan follow FILE --out DIR [--rate-hz 50] [--preview S] [--stop-at T] [--realtime]
+    htc-plan follow --udp HOST:PORT --out DIR [--machine M] [--rate-hz 50] [--watchdog S]
 
 Writes plan.csv (the motion commanded, at the problem's output rate; the columns of `plan`) and
 summary.json (the keys of `plan`, and `follow`: replay.report), prints the text report of
@@ -13,8 +15,17 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+import numpy as np
+
+from ..model.errors import ProblemError
+from ..model.problem import Problem
 from ..model.settings import Setting
+
+if TYPE_CHECKING:
+    from .follower import FollowSettings
+    from .replay import Replay
 
 OPTIONS = (  # each checked as a problem file's settings are (model.settings.Setting)
     Setting("rate_hz", "number", "Hz", "control cycles per second", low=5.0, high=1000.0, flag="--rate-hz"),
@@ -28,22 +39,35 @@ OPTIONS = (  # each checked as a problem file's settings are (model.settings.Set
 
 def cmd_follow(args: argparse.Namespace, print_: Callable[[str], None], check_out: Callable[[Path], None],
                write: Callable[..., str]) -> int:
-    """Check the input and the output folder, replay, judge and write (check_out and write: the
-    command's own check of --out and writer of plan.csv and summary.json)."""
-    from ..model.problem import load_problem
+    """Check the input and the output folder, follow (a replay of FILE, or a UDP session), judge
+    and write (check_out and write: the command's own check of --out and writer of plan.csv and
+    summary.json)."""
     from ..planning import judged
     from .follower import FollowSettings
-    from .replay import replay, report
+    from .replay import report
 
-    problem = load_problem(args.file)
+    if (args.file is None) == (args.udp is None):
+        raise ProblemError("command line", "FILE", args.file or "", "give a problem FILE to replay or --udp "
+                           "HOST:PORT to follow a simulator, one of the two")
+    problem = _problem(args)
     values = {o.key: o.check(getattr(args, o.key), problem.rate_hz, "command line", o.flag, text=True)
               for o in OPTIONS}
     stop_at = values.pop("stop_at")
+    if args.udp is not None:
+        from .udp import address
+
+        address(args.udp)  # checked before anything is written
     check_out(args.out)
     settings = FollowSettings(**values)
-    out = replay(problem, settings, stop_at, args.realtime)
+    extra: dict[str, object] = {}
+    if args.udp is None:
+        from .replay import replay
+
+        out = replay(problem, settings, stop_at, args.realtime)
+    else:
+        problem, out, extra = _udp(args, problem, settings, print_)
     result = judged(problem, out.plan, start=None)
-    info = result.summary(machine_variant={}, follow=report(out, problem))
+    info = result.summary(machine_variant={}, follow={**report(out, problem), **extra})
     write(args.out, out.plan, info, result.code == 0 or args.force, problem.machine)
     if not args.quiet:
         from ..output.console import plan_text
@@ -52,6 +76,47 @@ def cmd_follow(args: argparse.Namespace, print_: Callable[[str], None], check_ou
                          result.verdict))
         print_(follow_text(info["follow"]))  # type: ignore[arg-type]
     return result.code
+
+
+def _problem(args: argparse.Namespace) -> Problem:
+    """FILE's problem; for a UDP session, one of --machine (HTC-07 by default) without a demand yet."""
+    from ..model.demand import Demand
+    from ..model.machine import default_machine, find_machine
+    from ..model.problem import load_problem
+
+    if args.file is not None:
+        return load_problem(args.file)
+    machine = find_machine(args.machine, Path.cwd(), "command line", "--machine") if args.machine \
+        else default_machine()
+    return Problem("udp", machine, Demand(np.array([0.0, 1.0]), np.array([[0.0, 0.0, 1.0]] * 2)))
+
+
+def _udp(args: argparse.Namespace, problem: Problem, settings: FollowSettings, print_: Callable[[str], None]
+         ) -> tuple[Problem, Replay, dict[str, object]]:
+    """A UDP session on --udp: the problem of the commands it took, its replay, its counts."""
+    import sys
+    import time
+    from dataclasses import replace
+
+    from ..model.demand import Demand
+    from .replay import Replay, commanded
+    from .udp import address, demand_of, serve
+
+    host, port = address(args.udp)
+
+    def listening(h: str, p: int) -> None:
+        print(f"htc-plan follow: listening on {h}:{p} (UDP)", file=sys.stderr, flush=True)
+
+    wall = time.perf_counter()
+    session = serve(problem.machine, settings, host, port, listening)
+    if not session.commands:
+        raise ProblemError("command line", "--udp", args.udp, "no valid command came")
+    t, g = demand_of(session)
+    if len(t) == 1:
+        t, g = np.append(t, t[0] + settings.dt), np.vstack([g, g])
+    problem = replace(problem, demand=Demand(t, g), name=f"udp {host}:{port}")
+    out = Replay(commanded(session.follower, problem), session.follower, time.perf_counter() - wall)
+    return problem, out, {"udp": dict(session.counts)}
 
 
 def follow_text(f: dict) -> str:

@@ -87,14 +87,21 @@ def replay(problem: Problem, settings: FollowSettings | None = None, stop_at: fl
         if s.preview_s > 0:  # known up to preview_s ahead, held after
             preview = demand.sample(t + np.minimum(offsets, s.preview_s))
         f.step(t, demand.sample(np.array([t]))[0], preview)
+    return Replay(commanded(f, problem), f, time.perf_counter() - wall)
+
+
+def commanded(f: Follower, problem: Problem) -> Plan:
+    """The motion follower f commanded, sampled at problem's output rate from its first cycle, as
+    a plan of problem's demand (after the demand's end, the G of the motion itself)."""
+    demand, s = problem.demand, f.settings
+    t0, t_end = f.trace[0][0], float(demand.t[-1])
     t_out = np.arange(t0, f.t + 1e-9, 1.0 / problem.rate_hz)
     joints = sample(f, t_out)
     settings_out = {"rate_hz": s.rate_hz, "horizon_s": s.horizon, "preview_s": s.preview_s}
     g_ref = demand.sample(np.minimum(t_out, t_end))
     after = t_out > t_end  # no demand after its end: the G of the stop stands for it (nothing to follow)
     g_ref[after] = achieved_g(joints[after], problem.machine, problem.point_m)
-    plan = make_plan(t_out, joints, g_ref, problem.machine, Method.FOLLOW, None, settings_out, problem.point_m)
-    return Replay(plan, f, time.perf_counter() - wall)
+    return make_plan(t_out, joints, g_ref, problem.machine, Method.FOLLOW, None, settings_out, problem.point_m)
 
 
 def sample(f: Follower, t: np.ndarray) -> np.ndarray:
