@@ -74,7 +74,9 @@ def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_pro
         assert sp.status == ("fallback" if i % 7 == 3 else "tracking")
     assert f.counts.fallbacks == f.counts.reasons["injected"] == len([i for i in range(250) if i % 7 == 3])
     assert f.counts.stops == []
-    judged_clean(trace_plan(f, demand))
+    plan = trace_plan(f, demand)
+    judged_clean(plan)
+    accelerations_continuous(plan)
 
 
 def test_a_follower_that_keeps_failing_stops(short_problem):
@@ -97,7 +99,9 @@ def test_silence_starts_the_stop_after_the_watchdog_time(short_problem):
     when, why = f.counts.stops[0]
     assert why == "no command for 0.3 s" and when == pytest.approx(last + 0.3, abs=0.021)
     assert statuses[-1] == "at rest" and "stopping" in statuses
-    ends_at_rest(trace_plan(f, short_problem.demand))
+    plan = trace_plan(f, short_problem.demand)
+    ends_at_rest(plan)
+    accelerations_continuous(plan)
 
 
 def short_problem_start(problem):  # noqa: ANN001
@@ -321,3 +325,36 @@ def htc07_file():  # noqa: ANN201
     import htc_plan
 
     return Path(htc_plan.__file__).parent / "machines" / "htc-07.toml"
+
+
+@pytest.mark.slow
+def test_a_stop_at_every_25th_cycle_of_a_replay_ends_at_rest_within_every_limit(verification_problem):
+    """A stop pressed at any cycle runs the stop held there: at every 25th cycle of the
+    verification replay, the last second commanded before it and that stop to rest, as one
+    motion, keep every limit (verify and the independent checker) and end at rest."""
+    from htc_plan.follow.motion import Path
+    from htc_plan.follow.replay import sample
+    from htc_plan.model.plan import make_plan
+    from htc_plan.model.problem import Method
+    from htc_plan.optimal.warmstart import initial_state
+
+    p = verification_problem
+    f = Follower(M, FollowSettings(deadline_s=1.0), initial_state(p), float(p.demand.t[0]))
+    checked = 0
+    while f.t < float(p.demand.t[-1]):
+        f.step(f.t, p.demand.sample(np.array([f.t]))[0])
+        if f.counts.cycles % 25 or f.t < 1.0:
+            continue
+        held: Path = f.held
+        t = np.arange(f.t - 1.0, f.t + held.duration_s, 0.005)
+        before = t < f.t
+        joints = np.empty((len(t), 9))
+        joints[before] = sample(f, t[before])
+        x = np.array([held.at(tau)[0] for tau in t[~before] - f.t])
+        joints[~before, 1:] = x
+        joints[~before, 0] = f.psi + np.array([held.arm_turn(tau) for tau in t[~before] - f.t])
+        plan = make_plan(t, joints, np.tile([0.0, 0.0, 1.0], (len(t), 1)), M, Method.FOLLOW)
+        judged_clean(plan)
+        assert np.all(np.abs(joints[-1, 1:]) <= REST)
+        checked += 1
+    assert checked >= 110
