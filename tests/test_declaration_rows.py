@@ -74,3 +74,31 @@ def test_a_gimbal_without_a_jerk_limit_is_scaled_by_its_acceleration_limit():
     reg_roll = declaration.cost_terms(x, roll, par, k)["regularisation"]
     reg_pitch = declaration.cost_terms(x, pitch, par, k)["regularisation"]
     assert reg_roll == pytest.approx(reg_pitch) and reg_roll == pytest.approx(1e-4 * h * n)
+
+
+def test_the_cone_tracking_error_splits_the_squared_error_into_magnitude_and_direction():
+    """declaration.tracking_error: with no cone it is |G − ref|² itself (the exact split
+    (|G| − |ref|)² + |G|·|ref|·2(1 − cos β)); with a 5° cone a G 20° off the demand pays the
+    direction beyond the cone, |G|·|ref|·2(cos 5° − cos 20°), and one 2° off pays almost nothing
+    of its direction (the smooth edge: at most ε = 0.1 of the cone's measure)."""
+    import casadi as ca
+
+    from htc_plan.optimal.declaration import Terms, data, tracking_error
+    from htc_plan.optimal.vectors import Data
+
+    def err(g, ref, cone):  # noqa: ANN001, ANN202
+        c = Data.of(ca.DM(data(M, 0.05, Terms(cone_deg=cone))))
+        return float(tracking_error(ca.DM(g), ca.DM(ref), c))
+
+    def off(beta_deg, size):  # noqa: ANN001, ANN202
+        b = np.radians(beta_deg)
+        return [size * np.sin(b), 0.0, size * np.cos(b)]
+
+    ref = [0.0, 0.0, 3.0]
+    for g in ([0.4, -0.2, 2.5], off(20, 3.5), [0.0, 0.0, 4.0]):
+        assert err(g, ref, 0.0) == pytest.approx(float(np.sum((np.array(g) - ref) ** 2)), rel=1e-7, abs=1e-7)
+    v = 2 * (1 - np.cos(np.radians(5.0)))
+    far = err(off(20, 3.5), ref, 5.0)
+    assert far == pytest.approx(0.25 + 3.5 * 3.0 * (2 * (1 - np.cos(np.radians(20.0))) - v), rel=2e-3)
+    near = err(off(2, 3.0), ref, 5.0)
+    assert 0.0 <= near <= 0.1 * v * 9.0

@@ -142,3 +142,19 @@ def test_the_arm_targets_keep_the_top_speed_in_either_direction():
     assert np.array_equal(back[:, 1:], -goal[:, 1:]) and np.array_equal(back_easy, easy)
     held = np.abs(mirrored.column("psi_d")) >= M.arm.max_speed
     assert held.any() and np.all(back[held, 1] == -M.arm.max_speed) and np.all(back[held, 2] == 0.0)
+
+
+def test_the_limited_plan_reports_g_at_the_demands_cabin_point(short_problem):
+    """A demand for the heart (0.3 m below the head, HTC-07's file): the limited plan says so,
+    and its G is the forward kinematics at that point (rigid-body terms included), not at the
+    gimbal centre."""
+    from dataclasses import replace
+
+    from htc_plan.model.plan import achieved_g
+    from htc_plan.planners.limited import plan_limited
+
+    heart = replace(short_problem, point="heart", point_m=(0.0, 0.0, -0.3))
+    plan = plan_limited(heart)
+    assert plan.point_m == (0.0, 0.0, -0.3)
+    assert np.allclose(plan.g, achieved_g(plan.joints, heart.machine, (0.0, 0.0, -0.3)), atol=1e-12)
+    assert not np.allclose(plan.g, achieved_g(plan.joints, heart.machine), atol=1e-3)

@@ -2,6 +2,7 @@
 guess from its first state within the joint limits, an interior point of the linear limit rows."""
 
 import numpy as np
+import pytest
 
 from htc_plan.model.machine import default_machine
 from htc_plan.optimal import declaration, spline
@@ -52,3 +53,21 @@ def test_the_warm_start_starts_exactly_at_the_initial_state():
     assert np.allclose(tracked[:fixed], exact[:fixed], rtol=1e-14, atol=1e-15)
     xs, _ = spline.states_and_inputs(M, tracked, h)
     assert np.allclose(xs[0], x[0], atol=1e-12)
+
+
+def test_the_warm_start_keeps_the_gimbals_jerk_limits_after_a_step_either_way():
+    """A guess whose roll steps by +1 rad and pitch by −1 rad after the first node (the analytic
+    plan's corners are such steps): the tracker's jerks, held to the jerk limits (and to what keeps
+    the accelerations inside theirs), stay within the roll.jerk and pitch.jerk rows both ways, and
+    the angles still reach most of the step within 2 s."""
+    h, n = 0.05, 40
+    lim = declaration.limits(M)
+    x = np.zeros((n + 1, 8))
+    x[1:, 2], x[1:, 5] = 1.0, -1.0
+    xs, us = spline.states_and_inputs(M, spline.tracked_coefficients(M, x, h), h)
+    for col, name, way in ((1, "roll", 1.0), (2, "pitch", -1.0)):
+        jerk = lim[f"{name}.jerk"][1]
+        assert np.abs(us[:, col]).max() <= jerk * (1 + 1e-9)
+        peak = us[:, col].max() if way > 0 else -us[:, col].min()  # in the step's direction: at its clip
+        assert peak == pytest.approx(spline.TRACK_SHARE * jerk)
+    assert xs[-1, 2] > 0.8 and xs[-1, 5] < -0.8
