@@ -29,11 +29,13 @@ from ..model.plan import achieved_g
 from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
-from .horizon import Horizon, Stopper
+from .horizon import RETRY_ITERATIONS, Horizon, Stopper
 from .motion import REST, Path, at_rest, step
 
 MAX_FALLBACKS = 10  # fall-backs in a row after which the follower stops
 BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
+TRACK_SHARE = 0.25  # the tracking solve ends within this share of the cycle, converged or not
+REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 
 
@@ -55,7 +57,7 @@ class FollowSettings:
     watchdog_s: float = 0.5
     deadline_s: float | None = None
     stop_onset_g_per_s: float | None = None
-    max_iter: int = 6
+    max_iter: int = 15
     extrapolate_s: float = 0.3
 
     @property
@@ -124,6 +126,9 @@ class Follower:
         self._consecutive = 0  # fall-backs in a row
         self._next: tuple[np.ndarray, Path, Path] | None = None
         self._jerks = np.zeros(3)
+        self._stop_warm: Path | None = None  # the last stop solve's point (found or not), from its start
+        self._last_reason: str | None = None  # why the last cycle fell back (None: it tracked)
+        self._cycle_start = 0.0  # perf_counter time the cycle began
         self.trace: list[tuple[float, Path]] = []  # (cycle start s, the motion over the cycle from its offset)
 
     def stop(self, why: str = "stop commanded") -> None:
@@ -137,7 +142,7 @@ class Follower:
         """The setpoint for t + 1/rate_hz from the command at t (None: none came this cycle);
         preview: G commanded at the tracking horizon's nodes and midpoints, (2n+1, 3), where known."""
         s = self.settings
-        start = time.perf_counter()
+        start = self._cycle_start = time.perf_counter()
         self.counts.cycles += 1
         if g is not None:
             g = np.asarray(g, dtype=float)
@@ -149,7 +154,7 @@ class Follower:
         if self.stopping:
             return self._along_held("at rest" if self.counts.rest_at is not None else "stopping", start)
         reason = self.fail_next or self._try(preview)
-        self.fail_next = None
+        self.fail_next, self._last_reason = None, reason
         elapsed = time.perf_counter() - start
         if reason is None and elapsed > (s.deadline_s or s.dt):
             reason, self.counts.late = "late", self.counts.late + 1
@@ -169,10 +174,10 @@ class Follower:
     def _try(self, preview: np.ndarray | None) -> str | None:
         """One cycle's candidate: None when it is ready in self._next, else why not."""
         s, hz = self.settings, self.track
-        g = preview if preview is not None else self._extrapolated()
+        g = self._within_reach(preview if preview is not None else self._extrapolated())
         guess = self._guess(g)
         try:
-            sol = hz.solve(self.x, g, guess)
+            sol = hz.solve(self.x, g, guess, deadline=self._cycle_start + TRACK_SHARE * s.dt)
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
             return "solver error"
         if not np.all(np.isfinite(sol.u)):
@@ -181,11 +186,29 @@ class Follower:
         x1 = step(self.x, u, s.dt)
         if not self._step_keeps_limits(x1, u, g[0]):
             return "step breaks a limit"
-        stop, _ = self.stopper.plan(x1, self.held.later(s.dt))
+        warm = self._stop_warm if self._stop_warm is not None else self.held
+        budget = RETRY_ITERATIONS if self._last_reason == "no stop" else None
+        stop, stop_sol = self.stopper.plan(x1, warm.later(s.dt), budget)
+        # the next stop starts from this one's point, found or not: a stop that needs more
+        # iterations than a cycle's gets them over the cycles that follow
+        finite = np.all(np.isfinite(stop_sol.u))
+        self._stop_warm = Path(x1, stop_sol.u, self.stopper.horizon.h) if finite else None
         if stop is None:
             return "no stop"
         self._next, self._jerks = (x1, stop, Path(self.x, sol.u, hz.h).later(s.dt)), u
         return None
+
+    def _within_reach(self, g: np.ndarray) -> np.ndarray:
+        """G demanded (k, 3) brought within REACH of each axis's range and of the arm's top |G|: a
+        demand the machine cannot give is tracked as the nearest it can (a horizon asked for more
+        starts infeasible, and its first iterations' steps break the limits it cannot meet)."""
+        m = self.machine
+        low = np.array([a.min_g for a in m.axes]) * REACH
+        high = np.array([a.max_g for a in m.axes]) * REACH
+        g = np.clip(g, low, high)
+        mag = np.linalg.norm(g, axis=1, keepdims=True)
+        top = m.max_g_magnitude * REACH if m.arm.max_speed else np.inf
+        return np.where(mag > top, g * top / np.maximum(mag, 1e-12), g)
 
     def _extrapolated(self) -> np.ndarray:
         """The command over the horizon's nodes and midpoints (2n+1, 3) where nothing of its future

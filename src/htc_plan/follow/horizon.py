@@ -17,7 +17,7 @@ over the horizon and the warm start change.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,6 +36,7 @@ STOP_STEP_S = 0.4  # the stop's control step (s): a stop needs to be feasible an
 STOP_TOL = 1e-4
 REST_WEIGHT = 100.0  # the stop's weight on the distance from rest (declaration.Terms.rest_weight), g²·s per unit
 STOP_ITERATIONS = 8  # a cycle's stop solve (warm-started from the last cycle's stop)
+RETRY_ITERATIONS = 25  # the stop solve's limit in the cycle after one that found no stop
 
 
 def references(g: np.ndarray) -> np.ndarray:
@@ -66,13 +67,20 @@ class Horizon:
         """The nodes and midpoints (2n+1,) from now (s)."""
         return self.h / 2 * np.arange(2 * self.n + 1)
 
-    def solve(self, x0: np.ndarray, g: np.ndarray, guess: np.ndarray,
-              factors: dict[str, float] | None = None, at_end: tuple = ()) -> Solution:
-        """From state x0, G demanded g at self.times (2n+1, 3), warm-started at node states guess."""
-        task = Task(self.grid, self.k, references(g), x0, at_end=at_end)
+    def solve(self, x0: np.ndarray, g: np.ndarray, guess: np.ndarray, factors: dict[str, float] | None = None,
+              at_end: tuple = (), max_iter: int | None = None, deadline: float = math.inf) -> Solution:
+        """From state x0, G demanded g at self.times (2n+1, 3), warm-started at node states guess;
+        max_iter: this solve's iteration limit (default the horizon's); deadline: the
+        perf_counter time it ends by, converged or not."""
+        task = Task(self.grid, self.k, references(g), x0, deadline=deadline, at_end=at_end)
         guess = guess.copy()
         guess[0] = x0
-        return self.backend.solve(task, guess, np.zeros((self.n, 3)), factors or {})
+        options = self.backend.options
+        self.backend.options = replace(options, max_iter=max_iter or self.max_iter)
+        try:
+            return self.backend.solve(task, guess, np.zeros((self.n, 3)), factors or {})
+        finally:
+            self.backend.options = options
 
 
 SUBSTEPS = 8  # a stop's limit rows are checked on this many sub-steps of each control step
@@ -120,21 +128,27 @@ class Stopper:
         self.at_end = tuple((name, -v, v) for name, v in b.items())
 
     def demand(self, x0: np.ndarray) -> np.ndarray:
-        """|G| from x0's down to 1 g at the stop's onset rate, along z (2n+1, 3)."""
+        """|G| from x0's down to 1 g at the stop's onset rate (2n+1, 3), its direction turning from
+        x0's G to the cabin's z axis as it falls (all along z at 1 g): the cabin is not asked to
+        swing a load across its axes at the stop's start."""
         from ..model.kinematics import cabin_g
 
         s, m = State.of(x0), self.machine
-        g0 = float(np.linalg.norm(cabin_g(s.psi_d, s.psi_dd, s.phi, s.theta, m.arm_length_m, m.gravity_m_per_s2)))
-        mag = np.maximum(g0 - ONSET_MARGIN * self.onset * self.horizon.times, 1.0)
-        return np.column_stack([np.zeros_like(mag), np.zeros_like(mag), mag])
+        g0 = np.array(cabin_g(s.psi_d, s.psi_dd, s.phi, s.theta, m.arm_length_m, m.gravity_m_per_s2), dtype=float)
+        size = float(np.linalg.norm(g0))
+        mag = np.maximum(size - ONSET_MARGIN * self.onset * self.horizon.times, 1.0)
+        share = (size - mag) / (size - 1.0) if size > 1.0 + 1e-9 else np.ones_like(mag)  # 0 at the start, 1 at 1 g
+        way = (1.0 - share)[:, None] * (g0 / max(size, 1e-12)) + share[:, None] * np.array([0.0, 0.0, 1.0])
+        return mag[:, None] * way / np.maximum(np.linalg.norm(way, axis=1, keepdims=True), 1e-12)
 
-    def plan(self, x0: np.ndarray, warm: Path | None = None) -> tuple[Path | None, Solution]:
+    def plan(self, x0: np.ndarray, warm: Path | None = None, max_iter: int | None = None
+             ) -> tuple[Path | None, Solution]:
         """The stop from x0 (None where the solve gives no finite point, or its point breaks a limit
         row or ends away from rest: a point short of the optimum that keeps them is a stop all the
-        same) and the solve; warm: an earlier stop, as the guess."""
+        same) and the solve; warm: an earlier stop, as the guess; max_iter: this solve's limit."""
         hz = self.horizon
         guess = warm.guess(hz.grid) if warm is not None else np.tile(x0, (hz.n + 1, 1))
-        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end)
+        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter)
         if not np.all(np.isfinite(sol.u)):  # converged or not: a stop is wanted feasible, not optimal
             return None, sol
         path = Path(x0, sol.u, hz.h)
