@@ -253,6 +253,26 @@ def test_the_rest_cost_is_the_time_integral_of_the_scaled_distance_from_rest():
     assert "rest" not in cost_terms(x, np.zeros((n, 3)), np.zeros((n, 9)), data(M, h, Terms()), features(M, Terms()))
 
 
+def test_the_steady_cost_is_the_time_integral_of_the_arms_acceleration_and_the_cabins_rates():
+    """declaration's "steady" term over one short interval (h = 0.1 ms, the state all but constant
+    over it): the arm accelerating at 0.5 rad/s² and roll turning at 0.3 rad/s cost
+    w·h·((0.5/ψ̈ scale)² + (0.3/φ̇ scale)²), each over its state's scale; a steady spin (the cabin
+    rolled but still) costs nothing."""
+    from htc_plan.optimal.declaration import Terms, cost_terms, data, features, state_scale
+    from htc_plan.optimal.vectors import State
+
+    h, w = 1e-4, 3.0
+    x = np.tile(State.pack(psi_d=1.0, psi_dd=0.5, phi=0.2, phi_d=0.3, phi_dd=0.0, theta=0.0, theta_d=0.0,
+                           theta_dd=0.0), (2, 1))
+    terms = Terms(steady_weight=w)
+    sc = State.of(state_scale(M))
+    cost = cost_terms(x, np.zeros((1, 3)), np.zeros((1, 9)), data(M, h, terms), features(M, terms))["steady"]
+    assert cost == pytest.approx(w * h * ((0.5 / sc.psi_dd) ** 2 + (0.3 / sc.phi_d) ** 2), rel=1e-3)
+    spin = x.copy()
+    spin[:, 1] = spin[:, 3] = 0.0
+    assert cost_terms(spin, np.zeros((1, 3)), np.zeros((1, 9)), data(M, h, terms), features(M, terms))["steady"] == 0.0
+
+
 def test_the_live_baseline_sees_no_command_before_its_time(short_problem):
     """Causal: a demand changed from 3 s on leaves the baseline's motion up to 3 s as it was
     (the paper's forward march, no time reversal), and changes it after."""
@@ -382,3 +402,22 @@ def test_a_demand_beyond_the_machines_range_is_followed_at_the_nearest_it_can_gi
     held = (r.plan.t > 5.0) & (r.plan.t <= 8.0)
     assert r.plan.g[held, 0].min() > 9.5
     judged_clean(r.plan)
+
+
+def test_a_held_level_is_followed_by_a_steady_spin_not_a_swing():
+    """From rest at 1 g up to 1.4 g, held 12 s (the verification profile's start): |G| is met as
+    well by the arm swinging to and fro (ψ̇⁴ + ψ̈² = k on an orbit, the cabin rolling and pitching
+    with it) as by a steady spin; the follower spins steadily: the arm never reverses, and on the
+    plateau it neither accelerates nor turns the cabin."""
+    from htc_plan.model.demand import Demand
+    from htc_plan.model.problem import Problem
+
+    t = np.array([0.0, 2.0, 14.0])
+    g = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.4], [0.0, 0.0, 1.4]])
+    r = replay(Problem("plateau", M, Demand(t, g)), FollowSettings(deadline_s=1.0))
+    speed = r.plan.column("psi_d")
+    moving = np.abs(speed) > 1e-3
+    assert np.all(np.sign(speed[moving]) == np.sign(speed[moving][0]))
+    plateau = (r.plan.t > 6.0) & (r.plan.t < 14.0)
+    for column in ("psi_dd", "phi_d", "theta_d"):
+        assert np.abs(r.plan.column(column)[plateau]).max() < 0.02, column

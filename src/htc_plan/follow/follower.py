@@ -47,7 +47,9 @@ class FollowSettings:
     is extrapolated at its last rate of change where no preview is given (0: held); deadline_s:
     a cycle's compute time after which its answer is discarded (default the cycle, 1/rate_hz);
     stop_onset_g_per_s: the stop's onset rate (default the machine file's [stop] onset_g_per_s,
-    else its Gz limit); max_iter:
+    else its Gz limit); steady_weight: the tracking horizon's weight on the distance from a
+    steady spin (declaration's "steady" term; without it, a held |G| is tracked as well by the
+    arm swinging to and fro with the cabin turning, which the horizon can fall into); max_iter:
     iterations per tracking solve."""
 
     rate_hz: float = 50.0
@@ -59,6 +61,7 @@ class FollowSettings:
     stop_onset_g_per_s: float | None = None
     max_iter: int = 15
     extrapolate_s: float = 0.3
+    steady_weight: float = 1e-4
 
     @property
     def dt(self) -> float:
@@ -106,7 +109,7 @@ class Follower:
         self.machine, self.settings = machine, settings or FollowSettings()
         s = self.settings
         n = max(1, round(s.horizon / s.control_dt_s))
-        self.track = Horizon(machine, s.horizon / n, n, s.max_iter)
+        self.track = Horizon(machine, s.horizon / n, n, s.max_iter, terms=Terms(steady_weight=s.steady_weight))
         self.stopper = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s or machine.stop_onset)
         self.x = np.zeros(8) if start is None else np.asarray(start, dtype=float).copy()
         self.psi, self.t = 0.0, t0

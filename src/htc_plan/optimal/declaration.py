@@ -53,6 +53,7 @@ class Terms:
     coupled_weight: float = 0.0  # on the squared cross-coupled angular acceleration (g² per (rad/s²)²)
     cone_deg: float = 0.0  # a misalignment of G within this cone costs nothing (|G| still tracked)
     rest_weight: float = 0.0  # on the squared distance from rest, g² per unit (a stop's; state scales)
+    steady_weight: float = 0.0  # on the squared distance from a steady spin, g² per unit (the follower's)
 
 
 def jerk_bound(m: Machine) -> float:
@@ -99,7 +100,7 @@ def data(m: Machine, h: float, terms: Terms) -> np.ndarray:
         cone_chord2=2 * (1 - np.cos(np.radians(terms.cone_deg))),
         max_rate=m.cabin.max_rate if m.cabin.max_rate is not None else np.inf,
         max_coupled=m.cabin.max_coupled if m.cabin.max_coupled is not None else np.inf,
-        rest_weight=terms.rest_weight)
+        rest_weight=terms.rest_weight, steady_weight=terms.steady_weight)
 
 
 @dataclass(frozen=True)
@@ -193,6 +194,7 @@ class Features:
     cone: bool = False  # the direction tolerance of the tracking error
     offset: bool = False  # the demand is for a cabin point away from the gimbal centre
     rest: bool = False  # the distance-from-rest cost term (the follower's stop)
+    steady: bool = False  # the distance-from-steady cost term (the follower's tracking)
 
 
 DEFAULT_FEATURES = Features()
@@ -201,7 +203,7 @@ DEFAULT_FEATURES = Features()
 def features(m: Machine, terms: Terms) -> Features:
     return Features(terms.rate_weight > 0 or terms.coupled_weight > 0,
                     m.cabin.max_rate is not None or m.cabin.max_coupled is not None, terms.cone_deg > 0,
-                    any(terms.point_m), terms.rest_weight > 0)
+                    any(terms.point_m), terms.rest_weight > 0, terms.steady_weight > 0)
 
 
 def stage(x0: Vector, u: Vector, x1: Vector, p: Vector, c: Data, f: Features = DEFAULT_FEATURES) -> Stage:
@@ -233,7 +235,13 @@ def stage(x0: Vector, u: Vector, x1: Vector, p: Vector, c: Data, f: Features = D
         return ((s.psi_d / xs.psi_d) ** 2 + s.phi**2 + s.theta**2 + (s.phi_d / xs.phi_d) ** 2
                 + (s.theta_d / xs.theta_d) ** 2 + (s.phi_dd / xs.phi_dd) ** 2 + (s.theta_dd / xs.theta_dd) ** 2)
 
+    def from_steady(x: Any, ref: Any) -> Any:  # the arm's acceleration, roll's and pitch's rates
+        s = State.of(x)
+        return (s.psi_dd / xs.psi_dd) ** 2 + (s.phi_d / xs.phi_d) ** 2 + (s.theta_d / xs.theta_d) ** 2
+
     xs = State.of(c.x_scale)
+    if f.steady:  # |G| holds as well on an orbit of ψ̇⁴ + ψ̈² = k, the arm swinging, the cabin turning with it
+        costs["steady"] = c.steady_weight * simpson(from_steady)
     if f.rest:  # how far from rest, over the states' scales (not the arm's acceleration: it brakes freely)
         costs["rest"] = c.rest_weight * simpson(from_rest)
     onsets = [onset_of(x, u, c) for x in (x0, xm, x1)]

@@ -155,6 +155,7 @@ class Data(View):
     max_rate = Part()  # rad/s (inf: no limit)
     max_coupled = Part()  # rad/s²
     rest_weight = Part()  # on the squared distance from rest (a stop's: arm stopped, cabin upright)
+    steady_weight = Part()  # on the squared distance from a steady spin (the follower's tracking)
 
 
 NX, NU, NPAR, NDATA = State.SIZE, Controls.SIZE, Reference.SIZE, Data.SIZE
