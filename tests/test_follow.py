@@ -60,7 +60,12 @@ def test_a_stop_commanded_mid_flight_ends_at_rest_within_every_limit(short_probl
     accelerations_continuous(r.plan)
     c = r.follower.counts
     assert c.stops[0] == (pytest.approx(at, abs=0.021), f"stop commanded at {at:g} s")
-    assert c.rest_at is not None and c.rest_at - c.stops[0][0] < 6.0  # the stop's horizon is 8 s
+    t_stop = c.stops[0][0]
+    assert c.rest_at is not None and c.rest_at - t_stop <= r.follower.stopper.horizon.n * r.follower.stopper.horizon.h
+    mag = np.linalg.norm(r.plan.g, axis=1)
+    after = r.plan.t >= t_stop
+    assert mag[after].max() <= mag[np.argmax(after)] + 0.05  # |G| falls in a stop: no lurch from braking
+    assert mag[r.plan.t >= t_stop + 3.0].max() < 1.05
 
 
 def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_problem):

@@ -34,7 +34,7 @@ ONSET_MARGIN = 0.9  # a stop's onset rows at this share of its onset limit
 TOL = 1e-6  # the tracking horizon's tolerance
 STOP_STEP_S = 0.4  # the stop's control step (s): a stop needs to be feasible and smooth, not optimal
 STOP_TOL = 1e-4
-REST_WEIGHT = 100.0  # the stop's weight on the distance from rest (declaration.Terms.rest_weight), g²·s per unit
+REST_WEIGHT = 10.0  # the stop's weight on the distance from rest (declaration.Terms.rest_weight), g²·s per unit
 STOP_ITERATIONS = 8  # a cycle's stop solve (warm-started from the last cycle's stop)
 RETRY_ITERATIONS = 25  # the stop solve's limit in the cycle after one that found no stop
 
