@@ -29,12 +29,12 @@ from ..model.plan import achieved_g
 from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
-from .horizon import RETRY_ITERATIONS, Horizon, Stopper
+from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper
 from .motion import REST, Path, at_rest, step
 
 MAX_FALLBACKS = 10  # fall-backs in a row after which the follower stops
 BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
-TRACK_SHARE = 0.25  # the tracking solve ends within this share of the cycle, converged or not
+TRACK_SHARE = 0.15  # the tracking solve ends within this share of the cycle, converged or not
 REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 
@@ -180,14 +180,21 @@ class Follower:
         g = self._within_reach(preview if preview is not None else self._extrapolated())
         guess = self._guess(g)
         try:
-            sol = hz.solve(self.x, g, guess, deadline=self._cycle_start + TRACK_SHARE * s.dt)
+            sol = hz.solve(self.x, g, guess, ONSET_FACTORS, deadline=self._cycle_start + TRACK_SHARE * s.dt)
+            plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
+            plan = None
+        # this cycle's solution, else the last one's (from the state it led to: this one), each
+        # first step checked on every limit row
+        candidates = [p for p in (plan, self.plan) if p is not None]
+        if not candidates:
             return "solver error"
-        if not np.all(np.isfinite(sol.u)):
-            return "solver error"
-        u = sol.u[0]
-        x1 = step(self.x, u, s.dt)
-        if not self._step_keeps_limits(x1, u, g[0]):
+        for plan in candidates:
+            u = plan.at(0.0)[1]
+            x1 = step(self.x, u, s.dt)
+            if self._step_keeps_limits(x1, u, g[0]):
+                break
+        else:
             return "step breaks a limit"
         warm = self._stop_warm if self._stop_warm is not None else self.held
         budget = RETRY_ITERATIONS if self._last_reason == "no stop" else None
@@ -198,7 +205,7 @@ class Follower:
         self._stop_warm = Path(x1, stop_sol.u, self.stopper.horizon.h) if finite else None
         if stop is None:
             return "no stop"
-        self._next, self._jerks = (x1, stop, Path(self.x, sol.u, hz.h).later(s.dt)), u
+        self._next, self._jerks = (x1, stop, plan.later(s.dt)), u
         return None
 
     def _within_reach(self, g: np.ndarray) -> np.ndarray:

@@ -7,11 +7,15 @@ to command, so that one compiled back-end serves every cycle; only the start sta
 over the horizon and the warm start change.
 
 - Tracking: G demanded over the horizon (the command held, or its preview).
-- Stop: |G| brought down to 1 g along the cabin's z axis at the stop's onset rate, with the
-  last END_INTERVALS intervals' arm speed and acceleration, roll and pitch angles and
-  accelerations bounded to ±REST: rest at the end (two nodes with angle and acceleration zero
-  leave no rate on the interval between). Its onset limits are the machine's, or the gentler
-  stop onset, times ONSET_MARGIN, so that what the rows allow at nodes and midpoints holds between.
+- Stop: |G| brought down to 1 g at the stop's onset rate (the Gz limit, or a machine file's
+  gentler one), its direction turning to the cabin's z axis, with the last END_INTERVALS
+  intervals' arm speed and acceleration, roll and pitch angles and accelerations bounded to
+  ±REST: rest at the end (two nodes with angle and acceleration zero leave no rate on the
+  interval between).
+Both keep the onset limits times ONSET_MARGIN, so that what the rows allow at nodes and
+midpoints holds between, and so that every state the tracking reaches is one a stop can start
+from (a stop held to a lower share than the tracking would find none where the tracking ran
+near its limit). A machine file's gentler stop onset holds the stop's rows to it.
 """
 
 from __future__ import annotations
@@ -30,11 +34,12 @@ from ..optimal.grid import Grid, rollout
 from ..optimal.vectors import NPAR, Reference, State
 from .motion import REST, Path, at_rest
 
-ONSET_MARGIN = 0.9  # a stop's onset rows at this share of its onset limit
+ONSET_MARGIN = 0.95  # the tracking's and the stop's onset rows at this share of the onset limits
+ONSET_FACTORS = {f"{a}.onset": ONSET_MARGIN for a in AXES}
 TOL = 1e-6  # the tracking horizon's tolerance
-STOP_STEP_S = 0.4  # the stop's control step (s): a stop needs to be feasible and smooth, not optimal
+STOP_STEP_S = 0.2  # the stop's control step (s): a stop needs to be feasible and smooth, not optimal
 STOP_TOL = 1e-4
-REST_WEIGHT = 10.0  # the stop's weight on the distance from rest (declaration.Terms.rest_weight), g²·s per unit
+REST_WEIGHT = 3.0  # the stop's weight on the distance from rest (declaration.Terms.rest_weight), g²·s per unit
 STOP_ITERATIONS = 8  # a cycle's stop solve (warm-started from the last cycle's stop)
 RETRY_ITERATIONS = 25  # the stop solve's limit in the cycle after one that found no stop
 
@@ -60,7 +65,9 @@ class Horizon:
         terms = self.terms
         self.k = data(self.machine, self.h, terms)
         options = Options(Solver.BANDED, self.max_iter, self.tol, None, False)
-        self.backend = Banded(self.machine, self.grid, terms, options)
+        # one evaluation thread: over a few tens of intervals, handing chunks to a second thread
+        # costs more than it saves (the verification replay's cycle p99 5.3 -> 4.7 ms)
+        self.backend = Banded(self.machine, self.grid, terms, options, threads=1)
 
     @property
     def times(self) -> np.ndarray:
@@ -119,6 +126,9 @@ class Stopper:
         seconds = seconds or stop_seconds(machine, self.onset)
         n = max(2, math.ceil(seconds / h))
         self.horizon = Horizon(machine, h, n, max_iter, STOP_TOL, Terms(rest_weight=rest_weight))
+        # the tracking's (ONSET_FACTORS: a state it reaches is one a stop can start from); a machine
+        # file's gentler stop onset lowers them, and then a stop may not be found from a fast
+        # transient (the follower falls back along the gentle stop it holds)
         self.factors = {f"{a}.onset": ONSET_MARGIN * min(1.0, self.onset / axis.max_onset)
                         for a, axis in zip(AXES, machine.axes, strict=True)}
         self.check = RowCheck(machine, self.horizon.h, self.horizon.n)

@@ -250,9 +250,9 @@ class Shooting:
 class Banded:
     """The spline form by the banded interior-point method, with IPOPT on the same NLP behind it."""
 
-    def __init__(self, m: Machine, grid: Grid, terms: Terms, o: Options) -> None:
+    def __init__(self, m: Machine, grid: Grid, terms: Terms, o: Options, threads: int | None = None) -> None:
         self.m, self.grid, self.terms, self.options = m, grid, terms, o
-        self.fns = spline.stage_functions(m, grid.n, grid.h, terms)
+        self.fns = spline.stage_functions(m, grid.n, grid.h, terms, threads)
         self.n_vars, self.n_cons = spline.NB * grid.n, declared(features(m, terms)).rows * grid.n
 
     def solve(self, task: Task, x: np.ndarray, u: np.ndarray, factors: Mapping[str, float]) -> Solution:

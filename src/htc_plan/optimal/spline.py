@@ -93,17 +93,19 @@ class StageFunctions:
     trial: Buffered
 
 
-def stage_functions(m: Machine, n: int, h: float, terms: Terms
+def stage_functions(m: Machine, n: int, h: float, terms: Terms, threads: int | None = None
                     ) -> StageFunctions:
     """The cost, limits and derivatives of one interval, evaluated over n intervals, as compiled
     code where a C compiler is at hand (compiled.py), by casadi's virtual machine otherwise. The
     machine, grid step, weights and regularisation enter as data (declaration.data), so one
-    compiled library serves every problem."""
+    compiled library serves every problem. threads: the full function's (default
+    evaluation_threads())."""
     full, trial = compiled_stage(features(m, terms))
     k = data(m, h, terms)
     # trial (cost and rows, no derivatives) on one thread: 3.0 against 6.2 ms on two over 12,000
     # intervals here; full on evaluation_threads(): 15.4 against 9.4 ms on two
-    return StageFunctions(Buffered(full, n, [k], reuse=True), Buffered(trial, n, [k], reuse=True, threads=1))
+    return StageFunctions(Buffered(full, n, [k], reuse=True, threads=threads),
+                          Buffered(trial, n, [k], reuse=True, threads=1))
 
 
 def compiled_stage(f: Features) -> tuple[ca.Function, ca.Function]:
