@@ -6,12 +6,14 @@ verified stop to rest always held from the state it commands.
     sp = f.step(t)                        # a cycle without a new command (the last one held)
     f.stop()                              # the controlled stop, from the next cycle on
 
-Each cycle it solves the tracking horizon (`horizon.Horizon`, the command held over it, or its
-preview) from the current state, takes one cycle of its first jerks, checks that step's limit
-rows, and plans and verifies the stop from the state the step ends in (`horizon.Stopper`). Only
-then is the step commanded and that stop held. Where the solve fails, breaks a limit, finds no
-stop or takes longer than the cycle's deadline, the follower plays the next cycle of the stop it
-holds (checked already, and from a point on it the rest of it is a stop again): a fall-back.
+Each cycle it solves the tracking horizon (`horizon.Horizon`: the command extrapolated and held,
+or its preview, within the machine's reach) from the current state, takes one cycle of its
+first jerks (or, where that step breaks a limit row, the last cycle's solution's next step),
+checks that step's limit rows, and plans and checks the stop from the state the step ends in
+(`horizon.Stopper`). Only then is the step commanded and that stop held. Where the solve fails,
+the steps break a limit, no stop is found or the cycle takes longer than its deadline, the
+follower plays the next cycle of the stop it holds (checked already, and from a point on it the
+rest of it is a stop again): a fall-back.
 After MAX_FALLBACKS fall-backs in a row, on stop(), and when no command has come for
 watchdog_s, it follows the stop it holds to rest. Every switch is between motions of constant
 jerk from the same state, so angle, rate and acceleration stay continuous.
