@@ -41,7 +41,7 @@ def accelerations_continuous(plan) -> None:  # noqa: ANN001
 
 
 def test_a_short_demand_is_followed_within_every_limit_and_ends_at_rest(short_problem):
-    r = replay(short_problem)
+    r = replay(short_problem, FollowSettings(deadline_s=1.0))  # a generous deadline: the same motion on any machine
     judged_clean(r.plan)
     ends_at_rest(r.plan)
     accelerations_continuous(r.plan)
@@ -54,7 +54,7 @@ def test_a_short_demand_is_followed_within_every_limit_and_ends_at_rest(short_pr
 
 @pytest.mark.parametrize("at", [1.0, 2.5, 4.3])
 def test_a_stop_commanded_mid_flight_ends_at_rest_within_every_limit(short_problem, at):
-    r = replay(short_problem, stop_at=at)
+    r = replay(short_problem, FollowSettings(deadline_s=1.0), stop_at=at)
     judged_clean(r.plan)
     ends_at_rest(r.plan)
     accelerations_continuous(r.plan)
@@ -71,7 +71,7 @@ def test_a_stop_commanded_mid_flight_ends_at_rest_within_every_limit(short_probl
 def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_problem):
     """Injected failures every 7th cycle: each one plays the held stop's next cycle, and the
     follower goes on tracking from there; the whole motion keeps every limit."""
-    f = Follower(M, FollowSettings(), short_problem_start(short_problem))
+    f = Follower(M, FollowSettings(deadline_s=1.0), short_problem_start(short_problem))
     demand = short_problem.demand
     for i in range(250):
         if i % 7 == 3:
@@ -97,7 +97,7 @@ def test_a_follower_that_keeps_failing_stops(short_problem):
 
 
 def test_silence_starts_the_stop_after_the_watchdog_time(short_problem):
-    f = Follower(M, FollowSettings(watchdog_s=0.3), short_problem_start(short_problem))
+    f = Follower(M, FollowSettings(watchdog_s=0.3, deadline_s=1.0), short_problem_start(short_problem))
     for _ in range(50):  # 1 s of commands
         f.step(f.t, (0.0, 0.0, 1.4))
     last = f.t - f.settings.dt

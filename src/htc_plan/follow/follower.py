@@ -36,7 +36,7 @@ from .motion import REST, Path, at_rest, step
 
 MAX_FALLBACKS = 10  # fall-backs in a row after which the follower stops
 BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
-TRACK_SHARE = 0.15  # the tracking solve ends within this share of the cycle, converged or not
+TRACK_SHARE = 0.15  # the tracking solve ends within this share of the deadline (the cycle), converged or not
 REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 
@@ -182,7 +182,8 @@ class Follower:
         g = self._within_reach(preview if preview is not None else self._extrapolated())
         guess = self._guess(g)
         try:
-            sol = hz.solve(self.x, g, guess, ONSET_FACTORS, deadline=self._cycle_start + TRACK_SHARE * s.dt)
+            sol = hz.solve(self.x, g, guess, ONSET_FACTORS,
+                           deadline=self._cycle_start + TRACK_SHARE * (s.deadline_s or s.dt))
             plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
             plan = None

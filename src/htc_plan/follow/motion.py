@@ -80,7 +80,11 @@ class Path:
     def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
         """What is left of it sampled at rate_hz (and at its end) as a plan, G demanded g_ref (3,)
         throughout (default 1 g upright), for verify."""
-        t = np.unique(np.append(np.arange(0.0, self.duration_s, 1.0 / rate_hz), self.duration_s))
+        step_s = 1.0 / rate_hz
+        t = np.arange(0.0, self.duration_s, step_s)
+        # its end as the last sample: in place of the one before where that is less than half a
+        # step before it (two samples a hair apart would make any difference quotient meaningless)
+        t = np.append(t[:-1] if len(t) > 1 and self.duration_s - t[-1] < step_s / 2 else t, self.duration_s)
         grid = Grid(0.0, self.h, len(self.u))
         joints = dense(grid, self.nodes, self.u, np.minimum(t + self.offset, len(self.u) * self.h))
         ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
