@@ -38,6 +38,7 @@ MAX_FALLBACKS = 10  # fall-backs in a row after which the follower stops
 BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
 TRACK_SHARE = 0.15  # the tracking solve ends within this share of the deadline (the cycle), converged or not
 REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
+COLD_ITERATIONS = 300  # the first stop's solve, from the start state with no earlier stop to start from
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 
 
@@ -120,10 +121,10 @@ class Follower:
         self.counts = Counts()
         self.stopping = False
         self.plan: Path | None = None  # the last tracking solution, from the current state
-        self.k_step, self.rows = data(machine, s.dt, Terms()), declared(features(machine, Terms()))
-        self.lo, self.hi = bounds(self.k_step, margin=1.0, f=features(machine, Terms()))
-        held, sol = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s or machine.stop_onset,
-                            max_iter=300).plan(self.x)
+        f = features(machine, Terms())
+        self.k_step, self.rows = data(machine, s.dt, Terms()), declared(f)
+        self.lo, self.hi = bounds(self.k_step, margin=1.0, f=f)
+        held, sol = self.stopper.plan(self.x, max_iter=COLD_ITERATIONS)
         if held is None:
             raise ValueError(f"no stop to rest from the start state (the stop's solve: {sol.status})")
         self.held: Path = held
@@ -134,7 +135,8 @@ class Follower:
         self._stop_warm: Path | None = None  # the last stop solve's point (found or not), from its start
         self._last_reason: str | None = None  # why the last cycle fell back (None: it tracked)
         self._cycle_start = 0.0  # perf_counter time the cycle began
-        self.trace: list[tuple[float, Path]] = []  # (cycle start s, the motion over the cycle from its offset)
+        # (cycle start s, the arm's angle then rad, the motion over the cycle from its offset)
+        self.trace: list[tuple[float, float, Path]] = []
 
     def stop(self, why: str = "stop commanded") -> None:
         """Follow the held stop to rest from the next cycle on."""
@@ -234,15 +236,11 @@ class Follower:
         none, or where the arm rests in it while the command asks it to spin (rest is a stationary
         point of the tracking error: |G| is flat in the arm's speed there), the steady states of
         the command (quasi-static)."""
-        hz = self.track
-        if self.plan is not None:
-            guess = self.plan.guess(hz.grid, self.settings.dt)
-            if np.abs(guess[:, 0]).max() > SPINNING:
-                return guess
+        last = self.plan.guess(self.track.grid, self.settings.dt) if self.plan is not None else None
+        if last is not None and np.abs(last[:, 0]).max() > SPINNING:
+            return last
         steady = quasi_static(self.machine, g[::2])
-        if np.abs(steady[:, 0]).max() <= SPINNING and self.plan is not None:
-            return self.plan.guess(hz.grid, self.settings.dt)
-        return steady
+        return last if last is not None and np.abs(steady[:, 0]).max() <= SPINNING else steady
 
     def _step_keeps_limits(self, x1: np.ndarray, u: np.ndarray, g: np.ndarray) -> bool:
         """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end)."""
@@ -272,7 +270,7 @@ class Follower:
     def _advance(self, path: Path, x1: np.ndarray) -> None:
         """One cycle along path (its first dt s from its offset) to the state x1."""
         dt = self.settings.dt
-        self.trace.append((self.t, path))
+        self.trace.append((self.t, self.psi, path))
         self.psi += path.arm_turn(dt)
         self.x, self.t = x1, self.t + dt
 

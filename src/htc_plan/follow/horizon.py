@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..model.kinematics import cabin_g
 from ..model.machine import AXES, Machine
 from ..model.problem import Solver
 from ..optimal.backends import Banded, Options, Solution, Task
@@ -141,8 +142,6 @@ class Stopper:
         """|G| from x0's down to 1 g at the stop's onset rate (2n+1, 3), its direction turning from
         x0's G to the cabin's z axis as it falls (all along z at 1 g): the cabin is not asked to
         swing a load across its axes at the stop's start."""
-        from ..model.kinematics import cabin_g
-
         s, m = State.of(x0), self.machine
         g0 = np.array(cabin_g(s.psi_d, s.psi_dd, s.phi, s.theta, m.arm_length_m, m.gravity_m_per_s2), dtype=float)
         size = float(np.linalg.norm(g0))

@@ -106,12 +106,11 @@ def commanded(f: Follower, problem: Problem) -> Plan:
 
 def sample(f: Follower, t: np.ndarray) -> np.ndarray:
     """The joint columns the follower commanded at times t (within its trace), exactly."""
-    starts = np.array([c for c, _ in f.trace])
+    starts = np.array([c for c, _, _ in f.trace])
     out = np.empty((len(t), 9))
     which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
-    psi = np.concatenate([[0.0], np.cumsum([p.arm_turn(f.settings.dt) for _, p in f.trace])])
     for i, (ti, k) in enumerate(zip(t, which, strict=True)):
-        c, path = f.trace[k]
-        x, _ = path.at(min(ti - c, f.settings.dt))
-        out[i] = [psi[k] + path.arm_turn(min(ti - c, f.settings.dt)), *x]
+        c, psi, path = f.trace[k]
+        tau = min(ti - c, f.settings.dt)
+        out[i] = [psi + path.arm_turn(tau), *path.at(tau)[0]]
     return out
