@@ -181,6 +181,7 @@ def test_a_cabin_limit_on_cross_coupling_holds(tmp_path):
     assert verify(free, p.machine).check("cabin.coupled").violated
 
 
+@pytest.mark.slow
 def test_compare_shows_a_setting_side_by_side(tmp_path, capsys):
     path = tmp_path / "c.toml"
     path.write_text(CORNER.format(planner=""))

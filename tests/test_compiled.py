@@ -31,6 +31,7 @@ def test_compiled_once_then_loaded_and_equal(tmp_path, monkeypatch):
         assert np.allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 @needs_cc
 def test_stage_functions_are_built_once_then_loaded_without_building(tmp_path, monkeypatch):
     monkeypatch.setenv("HTC_PLAN_CACHE", str(tmp_path))
@@ -197,6 +198,7 @@ def test_a_library_is_tuned_for_its_processor_and_kept_for_it_alone(tmp_path, mo
     assert compiled._flags() == compiled.FLAGS
 
 
+@pytest.mark.slow
 @needs_cc
 def test_a_compiler_without_the_tuning_flags_builds_the_portable_library(tmp_path, monkeypatch):
     """A compiler that rejects a tuning flag builds the portable library (kept, under the tuned
@@ -228,6 +230,7 @@ def test_a_compiler_without_the_tuning_flags_builds_the_portable_library(tmp_pat
     assert compiled.compiled(fn) is fn and not list((tmp_path / "other").glob("*.so"))
 
 
+@pytest.mark.slow
 @needs_cc
 def test_a_new_build_removes_the_same_functions_unused_libraries(tmp_path, monkeypatch):
     """Building a function removes its other libraries unused for STALE_AFTER_DAYS (an older

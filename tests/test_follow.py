@@ -393,6 +393,7 @@ def test_a_stop_at_every_25th_cycle_of_a_replay_ends_at_rest_within_every_limit(
     assert checked >= 110
 
 
+@pytest.mark.slow
 def test_a_demand_beyond_the_machines_range_is_followed_at_the_nearest_it_can_give():
     """Gx ramped to 12 g (HTC-07's range ends at 10 g), previewed 0.5 s: the follower holds Gx
     near its bound (tracking the demand brought within reach) instead of falling back until it
@@ -409,6 +410,7 @@ def test_a_demand_beyond_the_machines_range_is_followed_at_the_nearest_it_can_gi
     judged_clean(r.plan)
 
 
+@pytest.mark.slow
 def test_a_held_level_is_followed_by_a_steady_spin_not_a_swing():
     """From rest at 1 g up to 1.4 g, held 12 s (the verification profile's start): |G| is met as
     well by the arm swinging to and fro (ψ̇⁴ + ψ̈² = k on an orbit, the cabin rolling and pitching

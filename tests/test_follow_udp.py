@@ -10,6 +10,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from oracle import judge_plan
 
 from htc_plan.follow.udp import COMMAND, SETPOINT, pack_command, parse, unpack_setpoint
@@ -27,6 +28,7 @@ def test_the_datagram_formats_are_the_documented_sizes_and_bad_ones_are_named():
     assert parse(pack_command(1, 0.0, (0.0, 0.0, 25.0))) == "out of range"
 
 
+@pytest.mark.slow
 def test_a_simulator_over_udp_is_answered_and_its_silence_stops_the_machine(tmp_path):
     out = tmp_path / "udp"
     proc = subprocess.Popen([sys.executable, "-m", "htc_plan.cli", "follow", "--udp", "127.0.0.1:0", "--out",
