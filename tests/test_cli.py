@@ -23,9 +23,9 @@ def run(*args):
 
 
 def test_the_command_prints_everything_before_it_ends(tmp_path, capsys):
-    """The console entry ends without the interpreter's tear-down: only after flushing its output
-    and with main's code. Its printing here does not flush line by line, and stdout is a pipe with
-    Python's own buffering (no PYTHONUNBUFFERED): what run() does not flush is lost."""
+    """The console entry ends with main's code and every line printed. Its printing here does not
+    flush line by line, and stdout is a pipe with Python's own buffering (no PYTHONUNBUFFERED): a
+    run() that skipped the interpreter's own flush at exit would lose them."""
     code = main(["check", VERIFICATION])
     lines = capsys.readouterr().out.splitlines()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}

@@ -20,7 +20,7 @@ LAYERS = (
     ("output",),
     ("planning",),
     ("study", "serve", "follow"),
-    ("arguments", "heap", "cli", "__init__"),
+    ("arguments", "heap", "commands", "cli", "__init__"),
 )
 
 

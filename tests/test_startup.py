@@ -15,9 +15,9 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 HEAVY = ("matplotlib", "casadi", "scipy.special", "scipy.linalg", "numpy.ma", "ruckig")  # numpy.ma: np.unique imports
 
 
-def imported_after(code: str) -> set[str]:
-    """The heavy modules present in sys.modules after running code in a fresh interpreter."""
-    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+def imported_after(code: str, names: tuple[str, ...] = HEAVY) -> set[str]:
+    """Those of names (the heavy modules) in sys.modules after running code in a fresh interpreter."""
+    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {names!r} if m in sys.modules))"
     res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     return set(res.stdout.split())
 
@@ -26,10 +26,15 @@ def test_importing_the_command_imports_no_heavy_module():
     assert imported_after("import htc_plan.cli") == set()
 
 
-def test_check_imports_no_heavy_module():
+def test_check_imports_no_heavy_module(tmp_path):
     code = ("import contextlib, io, htc_plan.cli as c\nwith contextlib.redirect_stdout(io.StringIO()):\n"
             f"    c.main(['check', {str(PROBLEMS / 'paper-verification.toml')!r}])")
     assert imported_after(code) == set()
+    # nor the planning verbs, the planners or the output files: check only reads and diagnoses
+    planning = ("htc_plan.commands", "htc_plan.planning", "htc_plan.planners.base", "htc_plan.output.files")
+    assert imported_after(code, planning) == set()
+    assert imported_after(code.replace("'check'", f"'plan', '--method', 'analytic', '--out', {str(tmp_path)!r}"),
+                          planning[:3]) == set(planning[:3])
 
 
 def test_plan_without_figures_imports_neither_matplotlib_nor_scipy_special(tmp_path):

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.inverse import arm_k, arm_reversal
 from ..model.kinematics import steady_arm_speed
 from ..model.machine import Machine
 from ..model.problem import Problem
@@ -92,7 +91,7 @@ def arm_onsets(problem: Problem, t: np.ndarray, g: np.ndarray) -> list[Finding]:
     """Onsets the arm cannot deliver from its current speed: where the arm motion that tracks |G|
     exactly (6.2, marched as in the analytic planner) needs more than its acceleration limit."""
     m = problem.machine
-    _, psi_dd = arm_reversal(arm_k(g, m.arm_length_m, m.gravity_m_per_s2), problem.dt)
+    _, psi_dd = problem.exact_arm  # on the grid t, of the demand g
     limit = m.arm.max_acceleration
     bad = np.abs(psi_dd) > limit * (1 + 1e-9)
     out = []

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
+
+import numpy as np
 
 from .demand import Demand, demand_from_segments, read_demand_csv, read_segments, seat_to_cabin
 from .errors import ProblemError
+from .inverse import arm_k, arm_reversal
 from .machine import AXES, Machine, default_machine, find_machine
 from .settings import (  # noqa: F401 - the settings' names, also known here
     ARM_OFFSET_METHODS,
@@ -53,6 +57,17 @@ class Problem:
     @property
     def dt(self) -> float:
         return 1.0 / self.rate_hz
+
+    @cached_property
+    def exact_arm(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's speed and acceleration (rad/s, rad/s²) that give the demand's |G| exactly on
+        the output grid (inverse.arm_reversal), whatever the arm's limits: the demand's diagnosis
+        and the analytic planner both start from it, so it is marched once per problem."""
+        g_ref = self.demand.sample(self.demand.grid(self.rate_hz))
+        motion = arm_reversal(arm_k(g_ref, self.machine.arm_length_m, self.machine.gravity_m_per_s2), self.dt)
+        for column in motion:
+            column.setflags(write=False)  # shared by its readers
+        return motion
 
     def with_settings(self, **changes: object) -> Problem:
         """The problem with settings changed, unchecked (the planners' own changes; a user's go

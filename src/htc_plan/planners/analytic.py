@@ -30,7 +30,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..checks.verify import verify
-from ..model.inverse import arm_k, arm_reversal, cabin_angles
+from ..model.inverse import arm_k, cabin_angles
 from ..model.machine import Machine
 from ..model.plan import Plan, SolverReport, make_plan
 from ..model.problem import ArmOffset, Method, Problem
@@ -78,9 +78,8 @@ def analytic_motion(problem: Problem) -> Plan:
     d, g = m.arm_length_m, m.gravity_m_per_s2
     t = problem.demand.grid(problem.rate_hz)
     g_ref = problem.demand.sample(t)
-    k = arm_k(g_ref, d, g)
     method = problem.settings.arm_offset
-    psi_d, psi_dd = arm_elliptic(k, dt) if method == ArmOffset.ELLIPTIC else arm_reversal(k, dt)
+    psi_d, psi_dd = arm_elliptic(arm_k(g_ref, d, g), dt) if method == ArmOffset.ELLIPTIC else problem.exact_arm
     psi = np.concatenate([[0.0], np.cumsum(0.5 * (psi_d[1:] + psi_d[:-1]) * dt)])
     phi, theta = cabin_angles(g_ref, psi_d, psi_dd, d, g)
     phi_d, phi_dd = backward_rates(phi, dt)
