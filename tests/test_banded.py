@@ -132,6 +132,23 @@ def test_banded_assembly_equals_dense():
     assert np.allclose(np.triu(rebuilt), np.triu(free))
 
 
+@pytest.mark.parametrize("n", [7, windows.SCATTERED_UP_TO + 3])
+def test_the_band_is_the_same_floats_scattered_at_once_or_summed_block_by_block(n, monkeypatch):
+    """Up to SCATTERED_UP_TO windows the band and a full vector are scattered by one bincount,
+    beyond by strided sums; each entry's terms are added in the same order either way (the same
+    plans)."""
+    rng = np.random.default_rng(n)
+    w, nb = spline.WINDOW, spline.NB
+    upper = rng.normal(size=(n, w * (w + 1) // 2)) * np.exp(rng.normal(scale=8.0, size=(n, w * (w + 1) // 2)))
+    n_full = nb * (n - 1) + w
+    lay = windows.Layout.of(n, np.full((n, 2), -1.0), np.full((n, 2), 1.0), spline.STRUCTURE)
+    per_window = rng.normal(size=(n, w)) * np.exp(rng.normal(scale=8.0, size=(n, w)))
+    first, scattered = windows.banded(n_full, upper, nb), lay.scatter(per_window)
+    monkeypatch.setattr(windows, "SCATTERED_UP_TO", 0 if n <= windows.SCATTERED_UP_TO else 10 * n)
+    assert np.array_equal(windows.banded(n_full, upper, nb), first)
+    assert np.array_equal(lay.scatter(per_window), scattered)
+
+
 def multi_axis_problem(**settings_) -> Problem:
     t = [0, 2, 2.6, 6, 6.8, 10]
     g = [[0, 0, 1.4], [0, 0, 1.4], [0.8, 0.3, 3.5], [0.8, 0.3, 3.5], [-0.3, -0.6, 2.0], [-0.3, -0.6, 2.0]]

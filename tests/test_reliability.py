@@ -46,7 +46,7 @@ def test_solver_faults_are_results_with_reasons(case, status):
     elif case == "infeasible":
         p = replace(p, machine=replace(M, gz=replace(M.gz, min_g=2.0)))
     elif case == "time":
-        p = p.with_settings(time_limit_s=0.01)
+        p = p.with_settings(time_limit_s=0.001)  # a few iterations at most
     else:
         p = p.with_settings(max_iter=2)
     plan = plan_optimal(p)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -87,9 +87,13 @@ class Layout:
         return self.idx.shape[1]
 
     def scatter(self, per_window: np.ndarray) -> np.ndarray:
-        """Σ_k of per-window vectors (N, window) placed at their windows: a full vector."""
-        out = np.zeros(self.n_full)
+        """Σ_k of per-window vectors (N, window) placed at their windows: a full vector. Each
+        entry's terms are summed by window position, as the strided sums beyond SCATTERED_UP_TO
+        windows do (the same floats)."""
         n, b = per_window.shape[0], self.block
+        if n <= SCATTERED_UP_TO:
+            return np.bincount(self.idx.T.ravel(), weights=per_window.T.ravel(), minlength=self.n_full)
+        out = np.zeros(self.n_full)
         for a in range(0, self.window, b):
             out[a: a + b * n].reshape(n, b)[:] += per_window[:, a: a + b]
         return out
@@ -133,16 +137,34 @@ class Evaluation:
         self.jac = jac.reshape(n, lay.window, rows).transpose(0, 2, 1)  # (N, rows, window)
 
 
+SCATTERED_UP_TO = 1000  # windows: up to this many, banded scatters the blocks in one call (faster
+# below it: 3 against 65 µs over 20 windows; the strided sums over 12,000: 0.8 against 2.3 ms)
+
+
 def banded(n_full: int, upper_blocks: np.ndarray, block: int) -> np.ndarray:
     """Upper banded storage (window, n_full) of Σ_k window blocks, given by their upper triangles
-    (N, window·(window+1)/2, as `upper`), at stride block."""
+    (N, window·(window+1)/2, as `upper`), at stride block. Either way each entry's terms are
+    summed in the same order (by triangle entry, then window), so the floats are the same."""
     n = upper_blocks.shape[0]
     w = int(round((math.sqrt(8 * upper_blocks.shape[1] + 1) - 1) / 2))
+    if n <= SCATTERED_UP_TO:
+        flat = _band_positions(n_full, n, w, block)
+        return np.bincount(flat, weights=upper_blocks.T.ravel(), minlength=w * n_full).reshape(w, n_full)
     u = w - 1
     ab = np.zeros((w, n_full))
     for i, (a, b) in enumerate(zip(*upper_pairs(w), strict=True)):
         ab[u + a - b, b: b + block * n: block] += upper_blocks[:, i]
     return ab
+
+
+@lru_cache(maxsize=16)
+def _band_positions(n_full: int, n: int, w: int, block: int) -> np.ndarray:
+    """The flat positions in the band (w, n_full) of each window's upper triangle entries, by
+    entry then window (the order of upper_blocks.T)."""
+    a, b = upper_pairs(w)
+    flat = (((w - 1 + a - b) * n_full + b)[:, None] + block * np.arange(n)[None, :]).ravel()
+    flat.setflags(write=False)
+    return flat
 
 
 def free_band(ab: np.ndarray, n_fixed: int) -> np.ndarray:
