@@ -54,18 +54,29 @@ END_INTERVALS = 2  # Task.at_end bounds the rows of this many last intervals
 
 def row_bounds(task: Task, factors: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
     """Scaled (low, high) of every row of every interval, (N, rows): the declared bounds times
-    factors, and task.at_end's in the last END_INTERVALS intervals."""
-    lo, hi = (np.tile(b, (task.grid.n, 1)) for b in bounds(task.k, factors, f=task.features))
-    if task.at_end:
-        d = declared(task.features)
-        scale = np.asarray(d.scales(task.k), dtype=float).ravel()
-        last = slice(max(task.grid.n - END_INTERVALS, 0), None)
-        for name, low, high in task.at_end:
+    factors, and task.at_end's in the last END_INTERVALS intervals (read-only; kept for the
+    last few tasks' data, factors and ends: a follower asks twice a cycle)."""
+    key = tuple(sorted(factors.items()))
+    return _row_bounds(np.asarray(task.k, dtype=float).tobytes(), task.grid.n, key, task.features, task.at_end)
+
+
+@lru_cache(maxsize=8)
+def _row_bounds(k_bytes: bytes, n: int, factors: tuple[tuple[str, float], ...], f: Features,
+                at_end: tuple[tuple[str, float, float], ...]) -> tuple[np.ndarray, np.ndarray]:
+    k = np.frombuffer(k_bytes)
+    lo, hi = (np.tile(b, (n, 1)) for b in bounds(k, dict(factors), f=f))
+    if at_end:
+        d = declared(f)
+        scale = np.asarray(d.scales(k), dtype=float).ravel()
+        last = slice(max(n - END_INTERVALS, 0), None)
+        for name, low, high in at_end:
             rows = [i for i, row in enumerate(d.row_names) if row == name]
             if not rows:
                 raise ValueError(f"{name} is not a limit row")
             for i in rows:
                 lo[last, i], hi[last, i] = low / scale[i], high / scale[i]
+    for b in (lo, hi):
+        b.setflags(write=False)
     return lo, hi
 
 

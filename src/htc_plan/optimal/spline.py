@@ -41,10 +41,14 @@ WINDOW = KNOTS * NB  # coefficients one interval sees
 STRUCTURE = Structure(block=NB, window=WINDOW, fixed=3 * NB)  # the initial state fixes knots 0, 1, 2
 
 
+@lru_cache(maxsize=16)
 def coefficient_scale(m: Machine) -> np.ndarray:
-    """Physical coefficient = scale × variable, per joint (rad/s, rad, rad)."""
+    """Physical coefficient = scale × variable, per joint (rad/s, rad, rad); read-only, kept per
+    machine (every solve asks twice)."""
     s = State.of(state_scale(m))
-    return np.array([s.psi_d, s.phi, s.theta])
+    scale = np.array([s.psi_d, s.phi, s.theta])
+    scale.setflags(write=False)
+    return scale
 
 
 def cubic_at_knots(k: Any, h: Any) -> tuple[Any, Any, Any]:
