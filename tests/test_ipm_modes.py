@@ -77,6 +77,23 @@ def test_a_restoration_that_succeeds_and_the_solve_goes_on_to_converge():
     assert np.allclose(res.y[2:], np.clip(p[:, 0], *v), atol=1e-6)
 
 
+def test_a_restoration_keeps_the_solves_deadline(monkeypatch):
+    """The problem of the restoration that succeeds, with a deadline that restoration sees pass
+    (its clock jumps on; the main loop's does not): it ends with TIME_LIMIT before its first step,
+    and so does the solve, with restoration's reason (a follower's cycle is not held up by it)."""
+    from types import SimpleNamespace
+
+    from htc_plan.optimal import restoration
+
+    monkeypatch.setattr(restoration, "time", SimpleNamespace(perf_counter=lambda: math.inf))
+    n = 5
+    p = np.linspace(-2.5, 2.5, n)[:, None]
+    fns = functions(n, lambda z, q: ca.sqrt(0.01 + (z[2] - q[0]) ** 2), lambda z, q: [ca.tanh(3 * z[2])])
+    res = ipm.solve(fns, p, np.full(n + 2, -0.7), *bounds(n, (0.9, 0.95)), ST, deadline=1e300)
+    assert res.status is SolverStatus.TIME_LIMIT and len(res.restorations) == 1
+    assert res.restorations[0].iterations == 0 and res.detail == "restoration: the deadline passed after 0 steps"
+
+
 def test_a_restoration_that_finds_no_feasible_point_ends_the_solve_with_its_reason():
     """v² <= −1 holds nowhere: restoration stops where the violation is stationary, and the solve
     ends with INFEASIBLE and restoration's reason, its last point still outside the row."""
@@ -130,7 +147,7 @@ def test_steps_that_stall_with_the_rows_broken_end_in_a_restoration_from_the_cur
     monkeypatch.setattr(ipm, "_search", lambda pb, state, nt, st, ap, target: ipm.STALL_STEP / 10)
     asked = []
 
-    def restore(fns_, lay, par_, pt, mu):
+    def restore(fns_, lay, par_, pt, mu, deadline):
         asked.append((pt, mu))
         return Restoration(iterations=2, status=SolverStatus.INFEASIBLE, reason="the rows cannot all hold here")
 
@@ -149,7 +166,7 @@ def test_a_monotone_line_search_that_never_finds_a_step_ends_after_the_last_rest
     fns, par, y0, lo_hi = _broken_row_problem()
     monkeypatch.setattr(ipm, "_search", lambda pb, state, nt, st, ap, target: None)
 
-    def restore(fns_, lay, par_, pt, mu):
+    def restore(fns_, lay, par_, pt, mu, deadline):
         return Restoration(iterations=1, point=pt, evaluation=Evaluation(fns_, lay, par_, pt))
 
     monkeypatch.setattr(ipm, "restore", restore)

@@ -104,12 +104,14 @@ def _monotone_mu(mu: float, p_inf: float, d_inf: float) -> float:
 
 @dataclass(frozen=True)
 class _Problem:
-    """What stays fixed during a solve: the functions, their windows and parameters, the tolerance."""
+    """What stays fixed during a solve: the functions, their windows and parameters, the tolerance
+    and the deadline (time.perf_counter()'s s), which restoration keeps too."""
 
     fns: WindowFunctions
     lay: Layout
     par: np.ndarray
     tol: float
+    deadline: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -217,7 +219,7 @@ def _advance(pb: _Problem, state: _State, res: _Residuals, st: Point, steps: tup
     alpha, ad = steps
     state.short_steps = state.short_steps + 1 if (alpha < STALL_STEP and res.p_inf > INFEASIBLE) else 0
     if state.short_steps >= STALL_ITERATIONS:
-        restored = restore(pb.fns, pb.lay, pb.par, state.pt, state.mu_fixed or res.mu)
+        restored = restore(pb.fns, pb.lay, pb.par, state.pt, state.mu_fixed or res.mu, pb.deadline)
         state.restorations.append(restored)
         stalled = f"stalled: {STALL_ITERATIONS} steps in a row shorter than {STALL_STEP:g} with the rows broken"
         state.end(restored.status or SolverStatus.LINE_SEARCH_FAILED,
@@ -273,7 +275,7 @@ def _monotone_step(pb: _Problem, state: _State, res: _Residuals) -> None:
     if len(state.restorations) >= MAX_RESTORATIONS:  # (a stall's restoration ends the solve: none is counted here)
         state.end(SolverStatus.LINE_SEARCH_FAILED, f"no step after {MAX_RESTORATIONS} restorations")
         return
-    restored = restore(pb.fns, pb.lay, pb.par, state.pt, state.mu_fixed)
+    restored = restore(pb.fns, pb.lay, pb.par, state.pt, state.mu_fixed, pb.deadline)
     state.restorations.append(restored)
     if restored.point is None or restored.evaluation is None:
         state.end(restored.status or SolverStatus.LINE_SEARCH_FAILED, restored.reason)
@@ -313,7 +315,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
         state = _State(pt, Evaluation(fns, lay, par, pt))
     except FloatingPointError:
         return IpmResult(y0.copy(), SolverStatus.INVALID_NUMBER, 0, math.nan, math.inf, math.inf, math.inf)
-    pb = _Problem(fns, lay, par, tol)
+    pb = _Problem(fns, lay, par, tol, deadline)
     res: _Residuals | None = None
     it = 0
     for it in range(max_iter + 1):

@@ -3,6 +3,8 @@ Gauss-Newton steps on the rows' squared violation, banded like the Newton steps.
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,13 +47,14 @@ class Restoration:
         return self.status is None
 
 
-def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: float) -> Restoration:
+def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: float,
+            deadline: float = math.inf) -> Restoration:
     """Feasibility restoration (IPOPT's idea, in its simplest form): Gauss-Newton steps on the
     squared violation ½‖v(y)‖² of the rows narrowed by RESTORE_MARGIN, each one banded solve like
     the Newton steps, with a backtracking line search. Succeeds at a point inside every row (slacks
     at the rows, multipliers on the central path of mu); fails INFEASIBLE where the violation stops
     at a stationary point without reaching zero (the rows cannot all hold near here), else
-    LINE_SEARCH_FAILED."""
+    LINE_SEARCH_FAILED; TIME_LIMIT where deadline (time.perf_counter()'s s) passes first."""
     y, steps = pt.y.copy(), 0
 
     def failed(status: SolverStatus, reason: str) -> Restoration:
@@ -60,6 +63,8 @@ def restore(fns: WindowFunctions, lay: Layout, par: np.ndarray, pt: Point, mu: f
     try:
         cost, d = fns.trial(y[lay.idx], par)
         for steps in range(RESTORE_ITERATIONS):
+            if time.perf_counter() > deadline:
+                return failed(SolverStatus.TIME_LIMIT, f"the deadline passed after {steps} steps")
             v = violation(lay, d, RESTORE_MARGIN)
             phi = 0.5 * float((v * v).sum())
             if phi == 0.0:
