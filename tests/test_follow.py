@@ -86,12 +86,15 @@ def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_pro
 
 
 def test_a_follower_that_keeps_failing_stops(short_problem):
-    """Every cycle late (a deadline no solve can meet): MAX_FALLBACKS fall-backs, then the stop."""
-    from htc_plan.follow.follower import MAX_FALLBACKS
-
+    """Every cycle late (a deadline no solve can meet): FALLBACK_S (0.5 s) of fall-backs, 25 at
+    50 Hz, then the stop."""
     r = replay(short_problem, FollowSettings(deadline_s=1e-9))
     c = r.follower.counts
-    assert c.late == MAX_FALLBACKS and c.stops[0][1] == f"{MAX_FALLBACKS} fall-backs in a row (late)"
+    assert r.follower.max_fallbacks == 25
+    # the stop comes in the 25th cycle, at 0.48 s; a cycle falls back as late, or (its stop's solve
+    # held to half the deadline too) as finding no stop
+    assert c.fallbacks == 25 and set(c.reasons) <= {"late", "no stop"} and c.late > 0
+    assert c.stops[0][0] == pytest.approx(0.48) and c.stops[0][1].startswith("25 fall-backs in a row (")
     judged_clean(r.plan)
     ends_at_rest(r.plan)
 

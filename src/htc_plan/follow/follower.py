@@ -14,7 +14,7 @@ checks that step's limit rows, and plans and checks the stop from the state the 
 the steps break a limit, no stop is found or the cycle takes longer than its deadline, the
 follower plays the next cycle of the stop it holds (checked already, and from a point on it the
 rest of it is a stop again): a fall-back.
-After MAX_FALLBACKS fall-backs in a row, on stop(), and when no command has come for
+After FALLBACK_S s of fall-backs in a row, on stop(), and when no command has come for
 watchdog_s, it follows the stop it holds to rest. Every switch is between motions of constant
 jerk from the same state, so angle, rate and acceleration stay continuous.
 """
@@ -34,9 +34,10 @@ from ..optimal.warmstart import quasi_static
 from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper
 from .motion import REST, Path, at_rest, step
 
-MAX_FALLBACKS = 10  # fall-backs in a row after which the follower stops
+FALLBACK_S = 0.5  # s of fall-backs in a row (the held stop followed all along) after which the follower stops
 BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
-TRACK_SHARE = 0.15  # the tracking solve ends within this share of the deadline (the cycle), converged or not
+TRACK_SHARE = 0.1  # the tracking solve ends within this share of the deadline (the cycle), converged or not
+STOP_SHARE = 0.5  # and the stop's solve within this share (a stop not found by then: a fall-back)
 REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
 COLD_ITERATIONS = 300  # the first stop's solve, from the start state with no earlier stop to start from
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
@@ -130,6 +131,7 @@ class Follower:
         self.held: Path = held
         self.fail_next: str | None = None  # a failure to inject in the next cycle (tests)
         self._consecutive = 0  # fall-backs in a row
+        self.max_fallbacks = max(1, round(FALLBACK_S * s.rate_hz))  # that many in a row: the stop
         self._next: tuple[np.ndarray, Path, Path] | None = None
         self._jerks = np.zeros(3)
         self._stop_warm: Path | None = None  # the last stop solve's point (found or not), from its start
@@ -173,8 +175,8 @@ class Follower:
         self.counts.fallbacks += 1
         self.counts.reasons[reason] = self.counts.reasons.get(reason, 0) + 1
         self._consecutive += 1
-        if self._consecutive >= MAX_FALLBACKS:
-            self.stop(f"{MAX_FALLBACKS} fall-backs in a row ({reason})")
+        if self._consecutive >= self.max_fallbacks:
+            self.stop(f"{self.max_fallbacks} fall-backs in a row ({reason})")
         self.plan = None
         return self._along_held("fallback", start)
 
@@ -203,11 +205,12 @@ class Follower:
             return "step breaks a limit"
         warm = self._stop_warm if self._stop_warm is not None else self.held
         budget = RETRY_ITERATIONS if self._last_reason == "no stop" else None
-        stop, stop_sol = self.stopper.plan(x1, warm.later(s.dt), budget)
+        stop, stop_sol = self.stopper.plan(x1, warm.later(s.dt), budget,
+                                           deadline=self._cycle_start + STOP_SHARE * (s.deadline_s or s.dt))
         # the next stop starts from this one's point, found or not: a stop that needs more
         # iterations than a cycle's gets them over the cycles that follow
         finite = np.all(np.isfinite(stop_sol.u))
-        self._stop_warm = Path(x1, stop_sol.u, self.stopper.horizon.h) if finite else None
+        self._stop_warm = stop if stop is not None else Path(x1, stop_sol.u, self.stopper.horizon.h) if finite else None
         if stop is None:
             return "no stop"
         self._next, self._jerks = (x1, stop, plan.later(s.dt)), u

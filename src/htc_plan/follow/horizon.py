@@ -150,14 +150,15 @@ class Stopper:
         way = (1.0 - share)[:, None] * (g0 / max(size, 1e-12)) + share[:, None] * np.array([0.0, 0.0, 1.0])
         return mag[:, None] * way / np.maximum(np.linalg.norm(way, axis=1, keepdims=True), 1e-12)
 
-    def plan(self, x0: np.ndarray, warm: Path | None = None, max_iter: int | None = None
-             ) -> tuple[Path | None, Solution]:
+    def plan(self, x0: np.ndarray, warm: Path | None = None, max_iter: int | None = None,
+             deadline: float = math.inf) -> tuple[Path | None, Solution]:
         """The stop from x0 (None where the solve gives no finite point, or its point breaks a limit
         row or ends away from rest: a point short of the optimum that keeps them is a stop all the
-        same) and the solve; warm: an earlier stop, as the guess; max_iter: this solve's limit."""
+        same) and the solve; warm: an earlier stop, as the guess; max_iter: this solve's limit;
+        deadline: the perf_counter time the solve ends by."""
         hz = self.horizon
         guess = warm.guess(hz.grid) if warm is not None else np.tile(x0, (hz.n + 1, 1))
-        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter)
+        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter, deadline)
         if not np.all(np.isfinite(sol.u)):  # converged or not: a stop is wanted feasible, not optimal
             return None, sol
         path = Path(x0, sol.u, hz.h)

@@ -65,8 +65,11 @@ class Path:
         return float(psi[1] - psi[0]) + max(self.offset + tau - len(self.u) * self.h, 0.0) * float(self.at(tau)[0][0])
 
     def later(self, tau: float) -> Path:
-        """The same motion tau s on."""
-        return Path(self.x0, self.u, self.h, self.offset + tau)
+        """The same motion tau s on (its nodes, where known, not rolled out again)."""
+        moved = Path(self.x0, self.u, self.h, self.offset + tau)
+        if "nodes" in self.__dict__:  # cached_property's own slot
+            moved.__dict__["nodes"] = self.__dict__["nodes"]
+        return moved
 
     def guess(self, grid: Grid, tau: float = 0.0) -> np.ndarray:
         """Its states at grid's nodes, tau s from now (a warm start; held at its end beyond it)."""
