@@ -68,6 +68,21 @@ def test_a_stop_commanded_mid_flight_ends_at_rest_within_every_limit(short_probl
     assert mag[r.plan.t >= t_stop + 3.0].max() < 1.05
 
 
+def test_departures_after_a_commanded_stop_name_the_stop_as_their_cause(short_problem):
+    """A stop at 2.5 s leaves the demand's plateau of 2.5 g: each departure from then on gives the
+    stop as its cause (before, the report said no cause was found), and a plan judged without
+    the stops names none."""
+    from htc_plan.planning import judged
+
+    r = replay(short_problem, FollowSettings(deadline_s=1.0), stop_at=2.5)
+    stops = tuple(r.follower.counts.stops)
+    after = [d for d in judged(short_problem, r.plan, stops=stops).reading.departures if d.end_s >= 2.5]
+    assert after and all(d.cause_text().startswith("the motion is being brought to rest from 2.50 s (stop commanded")
+                         for d in after)
+    plain = judged(short_problem, r.plan).reading.departures
+    assert not any(c.kind == "stop" for d in plain for c in d.causes)
+
+
 def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_problem):
     """Injected failures every 7th cycle: each one plays the held stop's next cycle, and the
     follower goes on tracking from there; the whole motion keeps every limit."""

@@ -143,15 +143,16 @@ def solve(problem: Problem, method: Method | str | None = None, hooks: Hooks | N
 
 def judged(problem: Problem, plan: Plan, findings: tuple[Finding, ...] | None = None,
            verification: Verification | None = None, start: float | None = None,
-           solved: Solved | None = None) -> Result:
+           solved: Solved | None = None, stops: tuple[tuple[float, str], ...] = ()) -> Result:
     """A plan (made here, or read from a file) judged for problem: verified on its own grid
     unless verification is given, with the demand's findings (diagnosed unless given), its
-    reading and verdict; start: the perf_counter time the run began (default: now)."""
+    reading and verdict; start: the perf_counter time the run began (default: now); stops: when
+    a stop to rest began in it (s) and why (the follower's), a cause of what departs after."""
     start = time.perf_counter() if start is None else start
     found = diagnose(problem) if findings is None else tuple(findings)
     checked = verify(plan, problem.machine) if verification is None else verification
     outcome = Outcome(plan, checked, found)
-    read = reading(problem, outcome)
+    read = reading(problem, outcome, stops)
     return Result(problem, plan, checked, found, read, plan_verdict(outcome, problem.machine),
                   time.perf_counter() - start, solved)
 

@@ -20,8 +20,8 @@ GEOMETRY_PAD_S = 0.25  # the effect is looked for this close to a departure
 
 @dataclass(frozen=True)
 class Cause:
-    """One reason for a departure: kind "limit", "demand" or "geometry"; name (a limit's name, a
-    finding's kind and axis, or the geometric effect); detail in words."""
+    """One reason for a departure: kind "limit", "demand", "geometry" or "stop"; name (a limit's
+    name, a finding's kind and axis, the geometric effect, or "stop"); detail in words."""
 
     kind: str
     name: str
@@ -52,11 +52,13 @@ class Departure:
                 "causes": [c.as_dict() for c in self.causes], "cause": self.cause_text()}
 
     def cause_text(self) -> str:
-        """The causes in one line: the demand's findings, the limits broken or binding, geometry."""
+        """The causes in one line: a stop under way, the demand's findings, the limits broken or
+        binding, geometry."""
         demand = [c.name for c in self.causes if c.kind == "demand"]
         broken = [c.name for c in self.causes if c.kind == "limit" and c.detail.startswith(f"{c.name} breaks")]
         binding = [c.name for c in self.causes if c.kind == "limit" and c.name not in broken]
-        parts = ([f"the demand is infeasible there ({', '.join(demand)})"] if demand else []) \
+        parts = [c.detail for c in self.causes if c.kind == "stop"] \
+            + ([f"the demand is infeasible there ({', '.join(demand)})"] if demand else []) \
             + ([f"broken: {', '.join(broken)}"] if broken else []) \
             + ([f"binding: {', '.join(binding)}"] if binding else []) \
             + [c.detail for c in self.causes if c.kind == "geometry"]
@@ -93,9 +95,11 @@ def low_g_tangential(plan: Plan, machine: Machine, sel: np.ndarray | slice, erro
 
 
 def departures(plan: Plan, verification: Verification, machine: Machine, findings: tuple[Finding, ...] = (),
-               threshold_g: float = 0.05, pad_s: float = 0.5) -> tuple[Departure, ...]:
+               threshold_g: float = 0.05, pad_s: float = 0.5, stops: tuple[tuple[float, str], ...] = ()
+               ) -> tuple[Departure, ...]:
     """Every stretch where the plan departs from its demand by more than threshold_g, in time
-    order, with its causes: the limits binding or broken within pad_s, the demand's findings
+    order, with its causes: a stop to rest under way in it (stops: when each began, s, and why;
+    the live follower's), the limits binding or broken within pad_s, the demand's findings
     overlapping it (within pad_s), and the low-g geometric effect (low_g_tangential)."""
     out = []
     err = plan.g - plan.g_ref
@@ -106,7 +110,8 @@ def departures(plan: Plan, verification: Verification, machine: Machine, finding
         worst_axis = max(dev.max_error, key=dev.max_error.get)  # type: ignore[arg-type]
         column = np.abs(mag[sel]) if worst_axis == "|g|" else np.abs(err[sel, AXES.index(worst_axis)])
         worst_t = float(plan.t[sel][int(np.argmax(column))])
-        causes: list[Cause] = []
+        causes: list[Cause] = [Cause("stop", "stop", f"the motion is being brought to rest from {t:.2f} s ({why})")
+                               for t, why in stops[:1] if t <= b]
         for f in findings:
             if any(w0 <= b + pad_s and w1 >= a - pad_s for w0, w1 in f.windows):
                 causes.append(Cause("demand", f"{f.kind} on {f.axis}",

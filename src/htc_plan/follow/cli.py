@@ -66,7 +66,7 @@ def cmd_follow(args: argparse.Namespace, print_: Callable[[str], None], check_ou
         out = replay(problem, settings, stop_at, args.realtime)
     else:
         problem, out, extra = _udp(args, problem, settings, print_)
-    result = judged(problem, out.plan, start=None)
+    result = judged(problem, out.plan, start=None, stops=tuple(out.follower.counts.stops))
     info = result.summary(machine_variant={}, follow={**report(out, problem), **extra})
     write(args.out, out.plan, info, result.code == 0 or args.force, problem.machine)
     if not args.quiet:

@@ -124,8 +124,10 @@ class Reading:
     motion: Vestibular
 
 
-def reading(problem: Problem, result: Outcome) -> Reading:
-    return Reading(departures(result.plan, result.verification, problem.machine, result.findings),
+def reading(problem: Problem, result: Outcome, stops: tuple[tuple[float, str], ...] = ()) -> Reading:
+    """The departures and their causes (stops: when a stop to rest began, s, and why) and the
+    trainee's load."""
+    return Reading(departures(result.plan, result.verification, problem.machine, result.findings, stops=stops),
                    vestibular(result.plan, problem.vestibular))
 
 
