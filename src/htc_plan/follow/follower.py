@@ -46,7 +46,10 @@ SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 @dataclass(frozen=True)
 class FollowSettings:
     """rate_hz: control cycles per second; horizon_s, control_dt_s: the tracking horizon (default
-    2 s past the preview) and its control step; preview_s: how far ahead commands are known;
+    2 s past the preview) and its control step (default 0.05 s with a preview, 0.1 s without:
+    a known future is tracked closer on the finer grid, 1.41 against 1.77 times the offline
+    optimum's largest error on suborbital-blue with 1 s of it, while without one it falls back
+    about twice as often on random pilot-like streams); preview_s: how far ahead commands are known;
     watchdog_s: silence (s) after which the follower stops; extrapolate_s: how far the command
     is extrapolated at its last rate of change where no preview is given (0: held); deadline_s:
     a cycle's compute time after which its answer is discarded (default the cycle, 1/rate_hz);
@@ -58,7 +61,7 @@ class FollowSettings:
 
     rate_hz: float = 50.0
     horizon_s: float | None = None
-    control_dt_s: float = 0.1
+    control_dt_s: float | None = None
     preview_s: float = 0.0
     watchdog_s: float = 0.5
     deadline_s: float | None = None
@@ -70,6 +73,11 @@ class FollowSettings:
     @property
     def dt(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def control_step(self) -> float:
+        """The tracking horizon's control step (s): control_dt_s, else 0.05 with a preview, 0.1 without."""
+        return self.control_dt_s if self.control_dt_s is not None else 0.05 if self.preview_s > 0 else 0.1
 
     @property
     def horizon(self) -> float:
@@ -112,7 +120,7 @@ class Follower:
                  t0: float = 0.0) -> None:
         self.machine, self.settings = machine, settings or FollowSettings()
         s = self.settings
-        n = max(1, round(s.horizon / s.control_dt_s))
+        n = max(1, round(s.horizon / s.control_step))
         self.track = Horizon(machine, s.horizon / n, n, s.max_iter, terms=Terms(steady_weight=s.steady_weight))
         self.stopper = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s or machine.stop_onset)
         self.x = np.zeros(8) if start is None else np.asarray(start, dtype=float).copy()

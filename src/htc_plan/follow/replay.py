@@ -41,7 +41,7 @@ def report(r: Replay, problem: Problem) -> dict[str, object]:
     checked = verify(base, problem.machine)
     last_stop = f.counts.stops[-1][0] if f.counts.stops else None
     return {
-        "rate_hz": s.rate_hz, "horizon_s": s.horizon, "control_dt_s": s.control_dt_s, "preview_s": s.preview_s,
+        "rate_hz": s.rate_hz, "horizon_s": s.horizon, "control_dt_s": s.control_step, "preview_s": s.preview_s,
         "watchdog_s": s.watchdog_s, "cycles": f.counts.cycles,
         "compute_ms": {"p50": float(np.median(c)), "p99": float(np.percentile(c, 99)), "max": float(c.max())},
         "deadline_s": s.deadline_s or s.dt, "deadline_misses": f.counts.late, "fallbacks": f.counts.fallbacks,
