@@ -226,6 +226,16 @@ def test_a_follower_without_a_problem_is_plain_data():
     assert all(isinstance(v, float) for v in (*sp.joints, *sp.g, *sp.jerks))
 
 
+def test_the_tracking_step_is_finer_with_a_preview_up_to_a_number_of_intervals():
+    """0.1 s without a preview; 0.05 s with one (1 s: 60 intervals over its 3 s horizon), coarser
+    beyond 60 intervals (2 s: 4 s in 60); a step given is kept."""
+    assert FollowSettings().control_step == 0.1 and FollowSettings(preview_s=1.0).control_step == 0.05
+    assert FollowSettings(preview_s=2.0).control_step == pytest.approx(4.0 / 60)
+    assert FollowSettings(preview_s=2.0, control_dt_s=0.2).control_step == 0.2
+    f = Follower(M, FollowSettings(preview_s=1.0))
+    assert (f.track.n, f.track.h) == (60, pytest.approx(0.05))
+
+
 def test_bounds_at_the_end_of_a_horizon_hold_in_its_last_intervals_only():
     """Task.at_end: a named row's physical bounds in the last END_INTERVALS intervals (scaled as
     the solver sees them), the declared ones before; an unknown name is refused, and the

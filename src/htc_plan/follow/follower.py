@@ -36,6 +36,7 @@ from .motion import REST, Path, at_rest, step
 
 FALLBACK_S = 0.5  # s of fall-backs in a row (the held stop followed all along) after which the follower stops
 BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
+TRACK_INTERVALS = 60  # at most this many intervals in a previewed tracking horizon (its default step)
 TRACK_SHARE = 0.1  # the tracking solve ends within this share of the deadline (the cycle), converged or not
 STOP_SHARE = 0.5  # and the stop's solve within this share (a stop not found by then: a fall-back)
 REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
@@ -46,7 +47,8 @@ SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 @dataclass(frozen=True)
 class FollowSettings:
     """rate_hz: control cycles per second; horizon_s, control_dt_s: the tracking horizon (default
-    2 s past the preview) and its control step (default 0.05 s with a preview, 0.1 s without:
+    2 s past the preview) and its control step (default 0.05 s with a preview, coarser past 60
+    intervals, 0.1 s without:
     a known future is tracked closer on the finer grid, 1.41 against 1.77 times the offline
     optimum's largest error on suborbital-blue with 1 s of it, while without one it falls back
     about twice as often on random pilot-like streams); preview_s: how far ahead commands are known;
@@ -76,8 +78,12 @@ class FollowSettings:
 
     @property
     def control_step(self) -> float:
-        """The tracking horizon's control step (s): control_dt_s, else 0.05 with a preview, 0.1 without."""
-        return self.control_dt_s if self.control_dt_s is not None else 0.05 if self.preview_s > 0 else 0.1
+        """The tracking horizon's control step (s): control_dt_s, else 0.1 without a preview, and
+        with one 0.05 or coarser to keep to TRACK_INTERVALS (a longer horizon's solve, cut short
+        at its time share, flipped the cabin on push-pull-banks with 2 s of preview at 0.05 s)."""
+        if self.control_dt_s is not None:
+            return self.control_dt_s
+        return max(0.05, self.horizon / TRACK_INTERVALS) if self.preview_s > 0 else 0.1
 
     @property
     def horizon(self) -> float:
