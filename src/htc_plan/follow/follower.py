@@ -47,11 +47,11 @@ SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 @dataclass(frozen=True)
 class FollowSettings:
     """rate_hz: control cycles per second; horizon_s, control_dt_s: the tracking horizon (default
-    2 s past the preview) and its control step (default 0.05 s with a preview, coarser past 60
-    intervals, 0.1 s without:
-    a known future is tracked closer on the finer grid, 1.41 against 1.77 times the offline
-    optimum's largest error on suborbital-blue with 1 s of it, while without one it falls back
-    about twice as often on random pilot-like streams); preview_s: how far ahead commands are known;
+    2 s past the preview) and its control step (control_step: by default 0.05 s with a preview,
+    coarser past 60 intervals, and 0.1 s without; a known future is tracked closer on the finer
+    grid, 1.41 against 1.77 times the offline optimum's largest error on suborbital-blue with
+    1 s of it, while without one the finer grid falls back about twice as often on random
+    pilot-like streams); preview_s: how far ahead commands are known;
     watchdog_s: silence (s) after which the follower stops; extrapolate_s: how far the command
     is extrapolated at its last rate of change where no preview is given (0: held); deadline_s:
     a cycle's compute time after which its answer is discarded (default the cycle, 1/rate_hz);
