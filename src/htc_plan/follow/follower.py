@@ -77,6 +77,11 @@ class FollowSettings:
         return 1.0 / self.rate_hz
 
     @property
+    def deadline(self) -> float:
+        """A cycle's compute time (s) after which its answer is discarded: deadline_s, else the cycle."""
+        return self.deadline_s or self.dt
+
+    @property
     def control_step(self) -> float:
         """The tracking horizon's control step (s): control_dt_s, else 0.1 without a preview, and
         with one 0.05 or coarser to keep to TRACK_INTERVALS (a longer horizon's solve, cut short
@@ -179,7 +184,7 @@ class Follower:
         reason = self.fail_next or self._try(preview)
         self.fail_next, self._last_reason = None, reason
         elapsed = time.perf_counter() - start
-        if reason is None and elapsed > (s.deadline_s or s.dt):
+        if reason is None and elapsed > s.deadline:
             reason, self.counts.late = "late", self.counts.late + 1
         if reason is None:
             x1, self.held, self.plan = self._next
@@ -201,7 +206,7 @@ class Follower:
         guess = self._guess(g)
         try:
             sol = hz.solve(self.x, g, guess, ONSET_FACTORS,
-                           deadline=self._cycle_start + TRACK_SHARE * (s.deadline_s or s.dt))
+                           deadline=self._cycle_start + TRACK_SHARE * s.deadline)
             plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
             plan = None
@@ -220,7 +225,7 @@ class Follower:
         warm = self._stop_warm if self._stop_warm is not None else self.held
         budget = RETRY_ITERATIONS if self._last_reason == "no stop" else None
         stop, stop_sol = self.stopper.plan(x1, warm.later(s.dt), budget,
-                                           deadline=self._cycle_start + STOP_SHARE * (s.deadline_s or s.dt))
+                                           deadline=self._cycle_start + STOP_SHARE * s.deadline)
         # the next stop starts from this one's point, found or not: a stop that needs more
         # iterations than a cycle's gets them over the cycles that follow
         finite = np.all(np.isfinite(stop_sol.u))

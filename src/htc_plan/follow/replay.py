@@ -44,7 +44,7 @@ def report(r: Replay, problem: Problem) -> dict[str, object]:
         "rate_hz": s.rate_hz, "horizon_s": s.horizon, "control_dt_s": s.control_step, "preview_s": s.preview_s,
         "watchdog_s": s.watchdog_s, "cycles": f.counts.cycles,
         "compute_ms": {"p50": float(np.median(c)), "p99": float(np.percentile(c, 99)), "max": float(c.max())},
-        "deadline_s": s.deadline_s or s.dt, "deadline_misses": f.counts.late, "fallbacks": f.counts.fallbacks,
+        "deadline_s": s.deadline, "deadline_misses": f.counts.late, "fallbacks": f.counts.fallbacks,
         "fallback_reasons": dict(f.counts.reasons),
         "stops": [{"t_s": round(t, 6), "why": why} for t, why in f.counts.stops],
         "time_to_rest_s": (f.counts.rest_at - last_stop) if f.counts.rest_at is not None and last_stop is not None
