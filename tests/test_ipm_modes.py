@@ -10,7 +10,7 @@ import pytest
 from test_ipm import ST, bounds, functions
 
 from htc_plan.model.status import SolverStatus
-from htc_plan.optimal import bandsolve, ipm
+from htc_plan.optimal import bandsolve, ipm, restoration
 from htc_plan.optimal.restoration import Restoration
 from htc_plan.optimal.windows import Evaluation, Point, factorise
 
@@ -151,7 +151,7 @@ def test_steps_that_stall_with_the_rows_broken_end_in_a_restoration_from_the_cur
         asked.append((pt, mu))
         return Restoration(iterations=2, status=SolverStatus.INFEASIBLE, reason="the rows cannot all hold here")
 
-    monkeypatch.setattr(ipm, "restore", restore)
+    monkeypatch.setattr(restoration, "restore", restore)  # ipm imports it where it first needs it
     res, iterates = _solve(fns, par, y0, lo_hi)
     assert len(asked) == 1 and isinstance(asked[0][0], Point) and asked[0][1] > 0
     assert np.array_equal(asked[0][0].y, res.point.y)  # from where the stalled steps had got to
@@ -169,7 +169,7 @@ def test_a_monotone_line_search_that_never_finds_a_step_ends_after_the_last_rest
     def restore(fns_, lay, par_, pt, mu, deadline):
         return Restoration(iterations=1, point=pt, evaluation=Evaluation(fns_, lay, par_, pt))
 
-    monkeypatch.setattr(ipm, "restore", restore)
+    monkeypatch.setattr(restoration, "restore", restore)  # ipm imports it where it first needs it
     res, _ = _solve(fns, par, y0, lo_hi)
     assert res.status is SolverStatus.LINE_SEARCH_FAILED and len(res.restorations) == ipm.MAX_RESTORATIONS
     assert res.detail == f"no step after {ipm.MAX_RESTORATIONS} restorations"

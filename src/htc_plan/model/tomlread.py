@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from collections.abc import Iterable
@@ -50,6 +49,8 @@ class Table:
         allowed = list(allowed)
         for name in self.data:
             if name not in allowed:
+                import difflib  # only for a misspelt key's suggestion
+
                 close = difflib.get_close_matches(name, allowed, n=1)
                 hint = f"; did you mean '{close[0]}'?" if close else ""
                 known = ", ".join(sorted(allowed))

@@ -23,14 +23,17 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..model.status import SolverStatus
 from .linesearch import Filter
 from .newton import Complementarity, NewtonSystem, centring_step, dual_residual, predictor_corrector, safeguarded
-from .restoration import Restoration, restore
 from .windows import Evaluation, Layout, Point, Structure, WindowFunctions, factorise, start_point
+
+if TYPE_CHECKING:  # restoration is imported where a solve first needs it: most never do
+    from .restoration import Restoration
 
 __all__ = ["IpmResult", "Iterate", "Mode", "NewtonSystem", "Structure", "WindowFunctions", "dual_residual", "solve"]
 
@@ -219,6 +222,8 @@ def _advance(pb: _Problem, state: _State, res: _Residuals, st: Point, steps: tup
     alpha, ad = steps
     state.short_steps = state.short_steps + 1 if (alpha < STALL_STEP and res.p_inf > INFEASIBLE) else 0
     if state.short_steps >= STALL_ITERATIONS:
+        from .restoration import restore
+
         restored = restore(pb.fns, pb.lay, pb.par, state.pt, state.mu_fixed or res.mu, pb.deadline)
         state.restorations.append(restored)
         stalled = f"stalled: {STALL_ITERATIONS} steps in a row shorter than {STALL_STEP:g} with the rows broken"
@@ -275,6 +280,8 @@ def _monotone_step(pb: _Problem, state: _State, res: _Residuals) -> None:
     if len(state.restorations) >= MAX_RESTORATIONS:  # (a stall's restoration ends the solve: none is counted here)
         state.end(SolverStatus.LINE_SEARCH_FAILED, f"no step after {MAX_RESTORATIONS} restorations")
         return
+    from .restoration import restore
+
     restored = restore(pb.fns, pb.lay, pb.par, state.pt, state.mu_fixed, pb.deadline)
     state.restorations.append(restored)
     if restored.point is None or restored.evaluation is None:
