@@ -1,5 +1,6 @@
 """Compiled stage functions: cached by structure, equal to casadi's own evaluation, optional."""
 
+import json
 import shutil
 
 import casadi as ca
@@ -128,34 +129,34 @@ def test_reused_outputs_leave_the_optimal_plan_as_it_was(monkeypatch, short_prob
     assert np.array_equal(fresh.joints, reused.joints)
 
 
-def test_blas_is_held_to_one_thread_during_a_solve_and_restored_after():
-    """The banded solver's BLAS limit (threadpoolctl) holds inside and is undone after."""
-    from threadpoolctl import threadpool_info
-
-    from htc_plan.optimal.bandsolve import lapack
-    from htc_plan.optimal.buffered import sole_blas_thread
-
-    lapack()  # scipy's LAPACK wrapper, with its own OpenBLAS, loaded as the solver loads it
-    before = [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"]
-    with sole_blas_thread():
-        assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
-    assert [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"] == before
-
-
-def test_blas_is_held_to_one_thread_in_a_process_whose_first_solve_came_before_lapack_was_loaded():
-    """The BLAS libraries are found once a process: in a fresh process whose first limit comes
-    before anything loaded scipy's LAPACK, the limit still reaches its OpenBLAS."""
+def test_numpy_blas_is_held_to_one_thread_during_a_solve_and_restored_after_and_lapack_keeps_its_threads():
+    """In a fresh process, the banded solver's BLAS limit (threadpoolctl) holds numpy's BLAS to
+    one thread inside and undoes it after; scipy's LAPACK, loaded at the first factorisation
+    (after the first limit is made), keeps its own threads (buffered._blas)."""
     import subprocess
     import sys
 
-    code = ("from htc_plan.optimal.buffered import sole_blas_thread\n"
-            "with sole_blas_thread(): pass\n"
+    code = ("import json\n"
             "from threadpoolctl import threadpool_info\n"
-            "import scipy.linalg\n"
+            "from htc_plan.optimal.buffered import sole_blas_thread\n"
+            "def blas():\n"
+            "    return {i['filepath']: i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}\n"
+            "before = blas()\n"
+            "with sole_blas_thread(): pass\n"
+            "from htc_plan.optimal.bandsolve import lapack\n"
+            "lapack()\n"
+            "loaded = blas()\n"
             "with sole_blas_thread():\n"
-            "    print(sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'}))\n")
+            "    inside = blas()\n"
+            "print(json.dumps([before, loaded, inside, blas()]))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[1]"
+    before, loaded, inside, after = json.loads(out)
+    assert before and all(inside[path] == 1 for path in before)  # numpy's, held
+    assert after == loaded  # every library restored
+    lapack_own = set(loaded) - set(before)
+    if not lapack_own:
+        pytest.skip("scipy's LAPACK shares numpy's BLAS library here")
+    assert all(inside[path] == loaded[path] for path in lapack_own)  # scipy's own OpenBLAS, untouched
 
 
 def _recorded(monkeypatch) -> list[list[str]]:

@@ -21,24 +21,24 @@ def evaluation_threads() -> int:
 
 
 def sole_blas_thread() -> AbstractContextManager:
-    """BLAS limited to one thread, and restored after (threadpoolctl): the interior-point method's
-    BLAS calls are small (the banded Cholesky's, dot products), and OpenBLAS's idle threads spin
-    for a while after each one, taking the cores from the evaluation threads (the ten-minute
-    sequence's solve 1.80 → 1.62 s, median of four runs each, on two cores). The libraries are
-    found once a process (_blas): finding them reads the process's maps, 0.7 ms a call, as much
-    as a follower's whole tracking solve."""
+    """numpy's BLAS limited to one thread, and restored after (threadpoolctl): the interior-point
+    method's numpy BLAS calls are small (dot products), and OpenBLAS's idle threads spin for a
+    while after each one, taking the cores from the evaluation threads (the ten-minute sequence's
+    solve 1.80 → 1.62 s, median of four runs each, on two cores). The libraries are found once a
+    process (_blas): finding them reads the process's maps, 0.7 ms a call, as much as a
+    follower's whole tracking solve."""
     return _blas().limit(limits=1, user_api="blas")
 
 
 @cache
 def _blas():  # noqa: ANN202 - threadpoolctl's ThreadpoolController
-    """The BLAS libraries of this process, once the banded solver's own (scipy's LAPACK, with an
-    OpenBLAS of its own) is loaded: a library loaded after the controller is made is not in it."""
+    """The BLAS libraries of this process when its first solve starts: numpy's. scipy's LAPACK
+    (the banded Cholesky's, with an OpenBLAS of its own) is loaded at the first factorisation,
+    after it, and keeps its threads: held to one too, the verification plan took 6 % longer as
+    a whole command and the ten-minute sequence no less (benchmarks/RESULTS.md). Where the host
+    process loaded scipy's LAPACK before, it is held too (the same plans, a little slower)."""
     from threadpoolctl import ThreadpoolController
 
-    from .bandsolve import lapack
-
-    lapack()
     return ThreadpoolController()
 
 
