@@ -10,8 +10,9 @@ pilot-like command streams (seeded: a new command every 0.2-1.5 s, each axis hel
 it), with deadline misses against the cycle and fall-backs. tracking: the largest and RMS |G
 error| over each demand for the follower at each preview, the offline optimal plan (which knows
 the whole future: the lower bound) and the live baseline, and the limits each breaks. stops:
-the held stops of random streams, the worst by |G| and by arm speed at their start, each
-followed to rest: time to rest and the largest onset rate during the stop (at 200 Hz).
+the held stops of random streams, the worst by |G| and by arm speed at their start, each followed
+to rest as held and as a follower started there runs it when told to stop (with the sooner stops
+it finds): time to rest, the largest onset rate and |G| during the stop (at 200 Hz).
 The library leaves out long-low-g-yajima (an hour of 1.4 g; 180,000 cycles).
 """
 
@@ -131,16 +132,34 @@ def stops(args: argparse.Namespace) -> None:
                 x = f.held.x0
                 gm = float(np.linalg.norm(f.held.plan(m, 200.0).g[0]))
                 found.append((gm, abs(float(x[0])), f.held))
-    print("| worst by | |G| at start g | arm speed rad/s | time to rest s | largest onset g/s (gx, gy, gz) | limits |")
-    print("|---|---|---|---|---|---|")
+    print("held: the stop a follower holds from that state, as it is; commanded: a follower started there and told "
+          "to stop (the sooner stops it finds, halving, one solve a cycle)\n")
+    print("| worst by | |G| at start g | arm speed rad/s | stop | time to rest s | largest onset g/s (gx, gy, gz) "
+          "| largest |G| g | limits |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, key in (("|G|", 0), ("arm speed", 1)):
         for gm, w, held in sorted(found, key=lambda r: -r[key])[:3]:
-            plan = held.plan(m, 200.0)
-            rest = next(i for i in range(len(plan.t)) if all(at_rest(x) for x in plan.joints[i:, 1:][::20]))
-            onset = np.abs(np.diff(plan.g, axis=0)).max(axis=0) * 200.0
-            v = verify(plan, m)
-            print(f"| {label} | {gm:.2f} | {w:.2f} | {plan.t[rest]:.2f} | {', '.join(f'{o:.1f}' for o in onset)} | "
-                  f"{'kept' if v.ok else ', '.join(c.name for c in v.violated)} |")
+            for kind, plan in (("held", held.plan(m, 200.0)), ("commanded", commanded(m, s, held.x0))):
+                rest = next(i for i in range(len(plan.t)) if all(at_rest(x) for x in plan.joints[i:, 1:][::20]))
+                onset = np.abs(np.diff(plan.g, axis=0)).max(axis=0) * 200.0
+                v = verify(plan, m)
+                print(f"| {label} | {gm:.2f} | {w:.2f} | {kind} | {plan.t[rest]:.2f} | "
+                      f"{', '.join(f'{o:.1f}' for o in onset)} | {np.linalg.norm(plan.g, axis=1).max():.2f} | "
+                      f"{'kept' if v.ok else ', '.join(c.name for c in v.violated)} |")
+
+
+def commanded(m, s: FollowSettings, x0: np.ndarray):  # noqa: ANN001, ANN201 - a Machine, a Plan
+    """The motion of a follower started at state x0 and told to stop at once, to rest, at 200 Hz."""
+    from htc_plan.follow.replay import sample
+    from htc_plan.model.plan import make_plan
+    from htc_plan.model.problem import Method
+
+    f = Follower(m, s, x0)
+    f.stop()
+    while f.counts.rest_at is None and f.t < 20.0:
+        f.step(f.t)
+    t = np.linspace(0.0, f.t, round(f.t / 0.005) + 1)
+    return make_plan(t, sample(f, t), np.tile([0.0, 0.0, 1.0], (len(t), 1)), m, Method.FOLLOW)
 
 
 def main() -> None:

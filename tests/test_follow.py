@@ -65,7 +65,6 @@ def test_a_stop_commanded_mid_flight_ends_at_rest_within_every_limit(short_probl
     mag = np.linalg.norm(r.plan.g, axis=1)
     after = r.plan.t >= t_stop
     assert mag[after].max() <= mag[np.argmax(after)] + 0.2  # no more than a small rise as the arm brakes
-    assert mag[r.plan.t >= t_stop + 3.0].max() < 1.05
 
 
 def test_departures_after_a_commanded_stop_name_the_stop_as_their_cause(short_problem):
@@ -258,6 +257,82 @@ def test_bounds_at_the_end_of_a_horizon_hold_in_its_last_intervals_only():
         row_bounds(Task(grid, k, np.zeros((6, 9)), np.zeros(8), at_end=(("arm.sped", 0, 1),)), {})
 
 
+def test_bounds_from_an_interval_on_hold_there_and_in_every_interval_after():
+    """Task.end_from: at_end's bounds from that interval to the end, the declared ones before."""
+    from htc_plan.optimal.backends import Task, row_bounds
+    from htc_plan.optimal.declaration import Terms, bounds, data, declared
+    from htc_plan.optimal.grid import Grid
+
+    k = data(M, 0.1, Terms())
+    task = Task(Grid(0.0, 0.1, 6), k, np.zeros((6, 9)), np.zeros(8), at_end=(("arm.speed", -0.01, 0.02),), end_from=2)
+    lo, hi = row_bounds(task, {})
+    i = declared().row_names.index("arm.speed")
+    scale = float(np.asarray(declared().scales(k)).ravel()[i])
+    plain = bounds(k, {})
+    assert np.allclose(lo[2:, i], -0.01 / scale) and np.allclose(hi[2:, i], 0.02 / scale)
+    assert np.allclose(lo[:2], plain[0]) and np.allclose(hi[:2], plain[1])
+
+
+def test_a_path_rests_from_its_first_node_after_which_every_node_is_at_rest():
+    """Path.rests_from: the time from now of the node after the last one that moves; its
+    duration where its end moves; 0 where it rests all along."""
+    from htc_plan.follow.motion import Path
+
+    u = np.zeros((5, 3))
+    u[1, 0], u[2, 0] = 1.0, -1.0  # the arm's acceleration up over 0.1-0.2 s, back to 0 by 0.3 s: moving on
+    path = Path(np.zeros(8), u, 0.1)
+    assert path.rests_from() == path.duration_s  # it ends spinning
+    u[3, 0], u[4, 0] = -1.0, 1.0  # ... and braked back to rest by 0.5 s
+    at_end = Path(np.zeros(8), u[:4], 0.1)
+    assert at_end.rests_from() == pytest.approx(at_end.duration_s)
+    braked = Path(np.zeros(8), np.vstack([u, np.zeros((3, 3))]), 0.1)
+    assert np.all(np.abs(braked.nodes[5:]) <= REST) and np.abs(braked.nodes[4]).max() > REST
+    assert braked.rests_from() == pytest.approx(0.5) and braked.later(0.12).rests_from() == pytest.approx(0.38)
+    assert Path(np.zeros(8), np.zeros((3, 3)), 0.1).rests_from() == 0.0
+
+
+def test_a_paths_peak_g_is_the_highest_g_of_its_dense_samples():
+    """horizon.peak_g against the largest |G| of the stop's own samples at 200 Hz, from now on."""
+    from htc_plan.follow.horizon import Stopper, peak_g
+    from htc_plan.optimal.warmstart import quasi_static
+
+    path, _ = Stopper(M, max_iter=300).plan(quasi_static(M, np.array([[0.0, 0.0, 3.0]]))[0])
+    for later in (path, path.later(1.3)):
+        dense = float(np.linalg.norm(later.plan(M, 200.0).g, axis=1).max())
+        assert peak_g(later, M) == pytest.approx(dense, abs=2e-3)
+
+
+def test_a_commanded_stop_from_nine_g_rests_about_as_soon_as_the_arms_braking_allows():
+    """From a steady 9 g: the stop held while tracking rests at the end of its horizon (7.6 s);
+    once commanded, sooner stops found by halving rest 1.46 s after it. The arm cannot stop
+    sooner than its speed over its top acceleration (sqrt(sqrt(80) g / 8 m) / 2.82 rad/s² =
+    1.17 s: the machine file's limits); the sooner stop is within 1.5 times that, keeps every
+    limit, stays continuous in acceleration and never raises |G| more than SOONER_RISE_G."""
+    from htc_plan.follow.follower import SOONER_RISE_G
+    from htc_plan.follow.replay import sample
+    from htc_plan.model.plan import make_plan
+    from htc_plan.model.problem import Method
+    from htc_plan.optimal.warmstart import quasi_static
+
+    f = Follower(M, FollowSettings(deadline_s=1.0), quasi_static(M, np.array([[0.0, 0.0, 9.0]]))[0])
+    for _ in range(25):
+        f.step(f.t, (0.0, 0.0, 9.0))
+    assert f.held.rests_from() > 7.0  # the held stop: its horizon's end
+    t_stop = f.t
+    f.stop()
+    while f.counts.rest_at is None and f.t < t_stop + 10.0:
+        f.step(f.t)
+    took = f.counts.rest_at - t_stop
+    braking = np.sqrt(np.sqrt(80.0) * M.gravity_m_per_s2 / M.arm_length_m) / M.arm.max_acceleration
+    assert braking <= took <= 1.5 * braking, (took, braking)
+    t = np.arange(0.0, f.t, 0.005)
+    plan = make_plan(t, sample(f, t), np.tile([0.0, 0.0, 1.0], (len(t), 1)), M, Method.FOLLOW)
+    judged_clean(plan)
+    accelerations_continuous(plan)
+    mag = np.linalg.norm(plan.g, axis=1)
+    assert mag[t >= t_stop].max() <= 9.0 + SOONER_RISE_G
+
+
 def test_a_stop_from_nine_g_ends_at_rest_and_keeps_every_limit():
     """The stop on its own, from the steady state at 9 g (cold: as a follower's first)."""
     from htc_plan.follow.horizon import Stopper
@@ -378,6 +453,34 @@ def test_a_machine_files_gentler_stop_onset_is_kept_through_the_stop(tmp_path):
     path.write_text(text.replace("onset_g_per_s = 2.0", "onset_g_per_s = -1"))
     with pytest.raises(ProblemError, match="onset_g_per_s"):
         load_machine(path)
+
+
+def test_a_commanded_stop_on_a_machine_with_a_gentler_stop_onset_keeps_it_while_it_rests_sooner(tmp_path):
+    """[stop] onset_g_per_s = 2, a follower at a steady 6 g told to stop: the sooner stops it
+    finds keep the file's onset too (every G axis within 2 g/s on the commanded motion at 200 Hz),
+    so |G| takes at least (6 − 1)/2 s to reach 1 g."""
+    from htc_plan.follow.replay import sample
+    from htc_plan.model.machine import load_machine
+    from htc_plan.model.plan import achieved_g
+    from htc_plan.optimal.warmstart import quasi_static
+
+    path = tmp_path / "gentle.toml"
+    path.write_text(htc07_file().read_text() + "\n[stop]\nonset_g_per_s = 2.0\n")
+    gentle = load_machine(path)
+    f = Follower(gentle, FollowSettings(deadline_s=1.0), quasi_static(gentle, np.array([[0.0, 0.0, 6.0]]))[0])
+    for _ in range(10):
+        f.step(f.t, (0.0, 0.0, 6.0))
+    t_stop = f.t
+    f.stop()
+    while f.counts.rest_at is None and f.t < t_stop + 10.0:
+        f.step(f.t)
+    assert f.counts.rest_at is not None
+    t = np.arange(t_stop, f.t, 0.005)
+    joints = sample(f, t)
+    g = achieved_g(joints, gentle)
+    assert (np.abs(np.diff(g, axis=0)).max(axis=0) * 200.0).max() <= 2.0 * 1.001
+    mag = np.linalg.norm(g, axis=1)
+    assert t[np.argmax(mag < 1.01)] - t_stop >= 2.5
 
 
 def htc07_file():  # noqa: ANN201

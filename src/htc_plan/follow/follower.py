@@ -15,12 +15,14 @@ the steps break a limit, no stop is found or the cycle takes longer than its dea
 follower plays the next cycle of the stop it holds (checked already, and from a point on it the
 rest of it is a stop again): a fall-back.
 After FALLBACK_S s of fall-backs in a row, on stop(), and when no command has come for
-watchdog_s, it follows the stop it holds to rest. Every switch is between motions of constant
-jerk from the same state, so angle, rate and acceleration stay continuous.
+watchdog_s, it follows the stop it holds to rest, solving once a cycle for a stop that rests
+sooner (_sooner) and holding that one where it is found and checked. Every switch is between
+motions of constant jerk from the same state, so angle, rate and acceleration stay continuous.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -31,7 +33,7 @@ from ..model.plan import achieved_g
 from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
-from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper
+from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper, peak_g
 from .motion import REST, Path, at_rest, step
 
 FALLBACK_S = 0.5  # s of fall-backs in a row (the held stop followed all along) after which the follower stops
@@ -42,6 +44,7 @@ STOP_SHARE = 0.5  # and the stop's solve within this share (a stop not found by 
 REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
 COLD_ITERATIONS = 300  # the first stop's solve, from the start state with no earlier stop to start from
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
+SOONER_RISE_G = 0.05  # a sooner stop's |G| may rise this far above the held one's highest (g)
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,7 @@ class Follower:
         self._stop_warm: Path | None = None  # the last stop solve's point (found or not), from its start
         self._last_reason: str | None = None  # why the last cycle fell back (None: it tracked)
         self._cycle_start = 0.0  # perf_counter time the cycle began
+        self._no_sooner = 0.0  # in a stop: no stop was found resting sooner than this (s after the held's start)
         # (cycle start s, the arm's angle then rad, the motion over the cycle from its offset)
         self.trace: list[tuple[float, float, Path]] = []
 
@@ -284,10 +288,32 @@ class Follower:
             self.held = Path(x1, np.zeros((1, 3)), dt)
         else:
             self.held = self.held.later(dt)
+            if self.stopping:
+                self._sooner(x1, start)
         self._advance(moved, x1)
         if self.counts.rest_at is not None:
             status = "at rest"
         return self._setpoint(u, status, start)
+
+    def _sooner(self, x1: np.ndarray, start: float) -> None:
+        """In a stop, a stop from x1 (where the held one goes on from) that rests sooner, sought by
+        halving: rest from the node halfway between the soonest not found and the held stop's rest.
+        Held in its place when it keeps every limit row, rests from that node on and gives no
+        |G| more than SOONER_RISE_G above the held one's highest (braking the arm harder adds its
+        tangential G: a sooner stop is not one that presses the trainee harder); else that node
+        is the soonest not found. One solve a cycle until the two are a control step apart."""
+        hz, dt = self.stopper.horizon, self.settings.dt
+        self._no_sooner = max(self._no_sooner - dt, 0.0)
+        rest = self.held.rests_from()
+        node = math.ceil(round((self._no_sooner + rest) / 2 / hz.h, 9))
+        if node * hz.h >= rest - 1e-9:
+            return
+        sooner, _ = self.stopper.plan(x1, self.held, RETRY_ITERATIONS, start + STOP_SHARE * self.settings.deadline,
+                                      rest_from=node)
+        if sooner is not None and peak_g(sooner, self.machine) <= peak_g(self.held, self.machine) + SOONER_RISE_G:
+            self.held = sooner
+        else:
+            self._no_sooner = node * hz.h
 
     def _advance(self, path: Path, x1: np.ndarray) -> None:
         """One cycle along path (its first dt s from its offset) to the state x1."""

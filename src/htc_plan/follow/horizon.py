@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..model.kinematics import cabin_g
+from ..model.kinematics import cabin_g, g_magnitude_squared
 from ..model.machine import AXES, Machine
 from ..model.problem import Solver
 from ..optimal.backends import Banded, Options, Solution, Task
@@ -76,11 +76,13 @@ class Horizon:
         return self.h / 2 * np.arange(2 * self.n + 1)
 
     def solve(self, x0: np.ndarray, g: np.ndarray, guess: np.ndarray, factors: dict[str, float] | None = None,
-              at_end: tuple = (), max_iter: int | None = None, deadline: float = math.inf) -> Solution:
+              at_end: tuple = (), max_iter: int | None = None, deadline: float = math.inf,
+              end_from: int | None = None) -> Solution:
         """From state x0, G demanded g at self.times (2n+1, 3), warm-started at node states guess;
-        max_iter: this solve's iteration limit (default the horizon's); deadline: the
-        perf_counter time it ends by, converged or not."""
-        task = Task(self.grid, self.k, references(g), x0, deadline=deadline, at_end=at_end)
+        at_end, end_from: bounds of named rows at the end (backends.Task); max_iter: this solve's
+        iteration limit (default the horizon's); deadline: the perf_counter time it ends by,
+        converged or not."""
+        task = Task(self.grid, self.k, references(g), x0, deadline=deadline, at_end=at_end, end_from=end_from)
         guess = guess.copy()
         guess[0] = x0
         options = self.backend.options
@@ -151,19 +153,32 @@ class Stopper:
         return mag[:, None] * way / np.maximum(np.linalg.norm(way, axis=1, keepdims=True), 1e-12)
 
     def plan(self, x0: np.ndarray, warm: Path | None = None, max_iter: int | None = None,
-             deadline: float = math.inf) -> tuple[Path | None, Solution]:
+             deadline: float = math.inf, rest_from: int | None = None) -> tuple[Path | None, Solution]:
         """The stop from x0 (None where the solve gives no finite point, or its point breaks a limit
         row or ends away from rest: a point short of the optimum that keeps them is a stop all the
         same) and the solve; warm: an earlier stop, as the guess; max_iter: this solve's limit;
-        deadline: the perf_counter time the solve ends by."""
+        deadline: the perf_counter time the solve ends by; rest_from: the node from which it is
+        to be at rest (default: the last END_INTERVALS intervals)."""
         hz = self.horizon
         guess = warm.guess(hz.grid) if warm is not None else np.tile(x0, (hz.n + 1, 1))
-        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter, deadline)
+        # an interval's rows bound its midpoint and its end: rest from node j is interval j - 1's on
+        end_from = None if rest_from is None else max(rest_from - 1, 0)
+        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter, deadline, end_from)
         if not np.all(np.isfinite(sol.u)):  # converged or not: a stop is wanted feasible, not optimal
             return None, sol
         path = Path(x0, sol.u, hz.h)
-        ok = self.check.holds(path) and at_rest(path.at(path.duration_s)[0])
+        rests = [path.at(path.duration_s)[0]] if rest_from is None else path.nodes[rest_from:]
+        ok = self.check.holds(path) and all(at_rest(x) for x in rests)
         return (path if ok else None), sol
+
+
+def peak_g(path: Path, m: Machine) -> float:
+    """The highest |G| (g) along what is left of path (from the sub-step it is in), on SUBSTEPS
+    sub-steps of each of its steps (|G| is the arm's alone: its speed and acceleration)."""
+    x = rollout(path.x0, np.repeat(path.u, SUBSTEPS, axis=0), path.h / SUBSTEPS)
+    x = x[math.floor(path.offset / path.h * SUBSTEPS + 1e-9):]
+    s = State.of(x)
+    return float(np.sqrt(np.max(g_magnitude_squared(s.psi_d, s.psi_dd, m.arm_length_m, m.gravity_m_per_s2))))
 
 
 def stop_seconds(m: Machine, onset: float) -> float:

@@ -64,6 +64,13 @@ class Path:
         psi = dense(Grid(0.0, self.h, len(self.u)), self.nodes, self.u, t)[:, 0]
         return float(psi[1] - psi[0]) + max(self.offset + tau - len(self.u) * self.h, 0.0) * float(self.at(tau)[0][0])
 
+    def rests_from(self) -> float:
+        """How soon (s from now) it is at rest at every node after (its duration where its end is not)."""
+        moving = np.flatnonzero(~np.all(np.abs(self.nodes) <= REST, axis=1))
+        if len(moving) and moving[-1] == len(self.u):
+            return self.duration_s
+        return max((moving[-1] + 1 if len(moving) else 0) * self.h - self.offset, 0.0)
+
     def later(self, tau: float) -> Path:
         """The same motion tau s on (its nodes, where known, not rolled out again)."""
         moved = Path(self.x0, self.u, self.h, self.offset + tau)

@@ -44,9 +44,11 @@ class Task:
     on_iteration: Callable[[int, float], None] | None = None
     on_log: Callable[[str], None] | None = None
     features: Features = DEFAULT_FEATURES  # which optional terms and rows the problem declares
-    # physical (low, high) of named limit rows in the last END_INTERVALS intervals (a stop's
-    # rest at the end of its horizon); the banded back-end only
+    # physical (low, high) of named limit rows in the last END_INTERVALS intervals, or from
+    # interval end_from on (a stop's rest at the end of its horizon, or from end_from on); the
+    # banded back-end only
     at_end: tuple[tuple[str, float, float], ...] = ()
+    end_from: int | None = None
 
 
 END_INTERVALS = 2  # Task.at_end bounds the rows of this many last intervals
@@ -54,21 +56,23 @@ END_INTERVALS = 2  # Task.at_end bounds the rows of this many last intervals
 
 def row_bounds(task: Task, factors: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
     """Scaled (low, high) of every row of every interval, (N, rows): the declared bounds times
-    factors, and task.at_end's in the last END_INTERVALS intervals (read-only; kept for the
-    last few tasks' data, factors and ends: a follower asks twice a cycle)."""
+    factors, and task.at_end's in the last END_INTERVALS intervals or from task.end_from on
+    (read-only; kept for the last few tasks' data, factors and ends: a follower asks twice a cycle)."""
     key = tuple(sorted(factors.items()))
-    return _row_bounds(np.asarray(task.k, dtype=float).tobytes(), task.grid.n, key, task.features, task.at_end)
+    first = task.grid.n - END_INTERVALS if task.end_from is None else task.end_from
+    return _row_bounds(np.asarray(task.k, dtype=float).tobytes(), task.grid.n, key, task.features, task.at_end,
+                       max(first, 0))
 
 
 @lru_cache(maxsize=8)
 def _row_bounds(k_bytes: bytes, n: int, factors: tuple[tuple[str, float], ...], f: Features,
-                at_end: tuple[tuple[str, float, float], ...]) -> tuple[np.ndarray, np.ndarray]:
+                at_end: tuple[tuple[str, float, float], ...], first: int) -> tuple[np.ndarray, np.ndarray]:
     k = np.frombuffer(k_bytes)
     lo, hi = (np.tile(b, (n, 1)) for b in bounds(k, dict(factors), f=f))
     if at_end:
         d = declared(f)
         scale = np.asarray(d.scales(k), dtype=float).ravel()
-        last = slice(max(n - END_INTERVALS, 0), None)
+        last = slice(first, None)
         for name, low, high in at_end:
             rows = [i for i, row in enumerate(d.row_names) if row == name]
             if not rows:
