@@ -46,6 +46,30 @@ def test_convex_qp_with_active_bounds():
     assert res.objective == pytest.approx(float(np.sum((np.clip(p, -1, 1) - p) ** 2)), rel=1e-7)
 
 
+def test_a_solve_started_at_a_nearby_problems_multipliers_takes_fewer_iterations():
+    """duals: the same clipped QP with p moved by 0.01, started from the first solve's point and
+    multipliers, converges to the same answer in fewer iterations than from its point alone (on
+    the central path of mu0); the multipliers start at least DUAL_START_FLOOR, 0 without a bound."""
+    from htc_plan.optimal import windows
+
+    n = 12
+    p = np.linspace(-2.5, 2.5, n)[:, None]
+    fns = functions(n, lambda z, q: (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+    lo, hi = bounds(n, (-1.0, 1.0))
+    first = ipm.solve(fns, p, np.zeros(n + 2), lo, hi, ST)
+    moved = p + 0.01
+    cold = ipm.solve(fns, moved, first.y, lo, hi, ST)
+    warm = ipm.solve(fns, moved, first.y, lo, hi, ST, duals=(first.point.lam_l, first.point.lam_u))
+    for res in (cold, warm):
+        assert res.status is SolverStatus.SUCCEEDED
+        assert np.allclose(res.y[2:], np.clip(moved[:, 0], -1, 1), atol=1e-7)
+    assert warm.iterations < cold.iterations, (warm.iterations, cold.iterations)
+    lay = windows.Layout.of(n, lo, np.full_like(hi, np.inf), ST)
+    zeros = np.zeros((n, 1))
+    pt = windows.start_point(fns, lay, p, first.y, 1e-3, (zeros, zeros + 5.0))
+    assert np.all(pt.lam_l == windows.DUAL_START_FLOOR) and np.all(pt.lam_u == 0.0)
+
+
 def test_non_convex_double_well_reaches_its_local_minimum():
     """min Σ (v² − 1)² from v = 0.2, where the Hessian is negative (−4 at v = 0): the method
     must regularise (the iterates report the δ it added), and it ends in the nearer minimum v = 1

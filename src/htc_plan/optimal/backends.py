@@ -49,6 +49,7 @@ class Task:
     # banded back-end only
     at_end: tuple[tuple[str, float, float], ...] = ()
     end_from: int | None = None
+    duals: Duals | None = None  # the banded back-end's multipliers to start from (a warm start), else its own
 
 
 END_INTERVALS = 2  # Task.at_end bounds the rows of this many last intervals
@@ -281,7 +282,8 @@ class Banded:
         start = time.perf_counter()
         with sole_blas_thread():
             res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
-                            tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task))
+                            tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task),
+                            duals=None if task.duals is None else (task.duals.low, task.duals.high))
         sol = replace(self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start),
                       detail=res.detail)
         if res.point is not None:

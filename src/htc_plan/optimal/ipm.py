@@ -301,9 +301,11 @@ def _finished(res: _Residuals, tol: float, last: bool, deadline: float) -> Solve
 
 def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
           structure: Structure, max_iter: int = 200, tol: float = 1e-10, mu0: float = 1e-3,
-          deadline: float = math.inf, callback: Callable[[Iterate], None] | None = None) -> IpmResult:
+          deadline: float = math.inf, callback: Callable[[Iterate], None] | None = None,
+          duals: tuple[np.ndarray, np.ndarray] | None = None) -> IpmResult:
     """Solve from y0 (the full vector; its first structure.fixed entries stay) with bounds lo, hi
-    (N, rows), ±inf where a row has none; deadline in time.perf_counter()'s seconds.
+    (N, rows), ±inf where a row has none; deadline in time.perf_counter()'s seconds; duals: the
+    rows' multipliers to start from (windows.start_point), else the central path of mu0.
 
     Each iteration evaluates the point, ends the solve where it has converged (or is unusable, or
     out of iterations or time), and takes one step in the current mode. Free mode first
@@ -318,7 +320,7 @@ def solve(fns: WindowFunctions, par: np.ndarray, y0: np.ndarray, lo: np.ndarray,
     be evaluated."""
     lay = Layout.of(par.shape[0], lo, hi, structure)
     try:
-        pt = start_point(fns, lay, par, y0, mu0)
+        pt = start_point(fns, lay, par, y0, mu0, duals)
         state = _State(pt, Evaluation(fns, lay, par, pt))
     except FloatingPointError:
         return IpmResult(y0.copy(), SolverStatus.INVALID_NUMBER, 0, math.nan, math.inf, math.inf, math.inf)

@@ -14,6 +14,7 @@ import numpy as np
 from .bandsolve import NotPositiveDefinite, cholesky
 
 SLACK_FLOOR = 1e-2  # initial slacks at least this far inside their bounds
+DUAL_START_FLOOR = 1e-6  # a warm start's multipliers at least this (kept inside, off their bound 0)
 DELTA_MIN, DELTA_MAX = 1e-8, 1e20  # Hessian regularisation
 BOUND_RELAX = 1e-8  # IPOPT's bound_relax_factor
 
@@ -191,9 +192,15 @@ def factorise(ab: np.ndarray, delta_last: float) -> tuple[np.ndarray | None, flo
     return None, delta
 
 
-def start_point(fns: WindowFunctions, lay: Layout, par: np.ndarray, y0: np.ndarray, mu0: float) -> Point:
-    """Slacks at the constraint values pushed inside, multipliers on the central path of mu0."""
+def start_point(fns: WindowFunctions, lay: Layout, par: np.ndarray, y0: np.ndarray, mu0: float,
+                duals: tuple[np.ndarray, np.ndarray] | None = None) -> Point:
+    """Slacks at the constraint values pushed inside; multipliers on the central path of mu0, or
+    duals (lower, upper; (N, rows) each, as a solve's point left them) where given, each at
+    least DUAL_START_FLOOR: a warm start of a problem like the one they solved."""
     d0 = fns.trial(y0[lay.idx], par)[1]
     s_l = np.where(lay.has_l, np.maximum(d0 - lay.lo, SLACK_FLOOR), 1.0)
     s_u = np.where(lay.has_u, np.maximum(lay.hi - d0, SLACK_FLOOR), 1.0)
-    return Point(y0.copy(), s_l, s_u, np.where(lay.has_l, mu0 / s_l, 0.0), np.where(lay.has_u, mu0 / s_u, 0.0))
+    if duals is None:
+        return Point(y0.copy(), s_l, s_u, np.where(lay.has_l, mu0 / s_l, 0.0), np.where(lay.has_u, mu0 / s_u, 0.0))
+    low, high = (np.maximum(d, DUAL_START_FLOOR) for d in duals)
+    return Point(y0.copy(), s_l, s_u, np.where(lay.has_l, low, 0.0), np.where(lay.has_u, high, 0.0))
