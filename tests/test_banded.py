@@ -304,14 +304,17 @@ def test_the_default_declaration_is_declared_once():
 
 
 def test_the_banded_solve_runs_with_one_blas_thread(monkeypatch):
-    """BLAS is held to one thread while the banded method iterates (its idle threads would spin
-    beside the evaluation threads) and given back after."""
+    """numpy's BLAS is held to one thread while the banded method iterates (its idle threads would
+    spin beside the evaluation threads) and given back after (buffered._blas: the libraries
+    loaded when the first limit was made)."""
     from threadpoolctl import threadpool_info
 
-    def blas_threads() -> list[int]:
-        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    from htc_plan.optimal.buffered import _blas
 
-    seen: list[list[int]] = []
+    def blas_threads() -> dict[str, int]:
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    seen: list[dict[str, int]] = []
     solve = ipm.solve
 
     def watched(*args, **kwargs):
@@ -321,5 +324,6 @@ def test_the_banded_solve_runs_with_one_blas_thread(monkeypatch):
     monkeypatch.setattr(ipm, "solve", watched)
     before = blas_threads()
     plan_optimal(multi_axis_problem())
-    assert seen and all(n == [1] * len(n) for n in seen)
-    assert blas_threads()[: len(before)] == before
+    held = [lib.filepath for lib in _blas().lib_controllers if lib.user_api == "blas"]
+    assert seen and held and all(n[path] == 1 for n in seen for path in held)
+    assert {k: v for k, v in blas_threads().items() if k in before} == before
