@@ -99,16 +99,26 @@ def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_pro
     accelerations_continuous(plan)
 
 
-def test_a_follower_that_keeps_failing_stops(short_problem):
-    """Every cycle late (a deadline no solve can meet): FALLBACK_S (0.5 s) of fall-backs, 25 at
-    50 Hz, then the stop."""
-    r = replay(short_problem, FollowSettings(deadline_s=1e-9))
+def test_a_follower_that_keeps_failing_stops(short_problem, monkeypatch):
+    """Every cycle's answer comes late (each cycle made 60 ms longer, its deadline 50 ms): each is
+    a fall-back counted late, and after FALLBACK_S (0.5 s) of them, 25 at 50 Hz, the stop."""
+    import time
+
+    from htc_plan.follow import follower
+
+    on_time = follower.Follower._try
+
+    def late(self, preview):  # noqa: ANN001, ANN202
+        reason = on_time(self, preview)
+        time.sleep(0.06)
+        return reason
+
+    monkeypatch.setattr(follower.Follower, "_try", late)
+    r = replay(short_problem, FollowSettings(deadline_s=0.05))
     c = r.follower.counts
     assert r.follower.max_fallbacks == 25
-    # the stop comes in the 25th cycle, at 0.48 s; a cycle falls back as late, or (its stop's solve
-    # held to half the deadline too) as finding no stop
-    assert c.fallbacks == 25 and set(c.reasons) <= {"late", "no stop"} and c.late > 0
-    assert c.stops[0][0] == pytest.approx(0.48) and c.stops[0][1].startswith("25 fall-backs in a row (")
+    assert c.fallbacks == c.late == c.reasons["late"] == 25 and set(c.reasons) == {"late"}
+    assert c.stops[0][0] == pytest.approx(0.48) and c.stops[0][1] == "25 fall-backs in a row (late)"
     judged_clean(r.plan)
     ends_at_rest(r.plan)
 
@@ -303,7 +313,7 @@ def test_a_paths_peak_g_is_the_highest_g_of_its_dense_samples():
 
 
 def test_a_commanded_stop_from_nine_g_rests_about_as_soon_as_the_arms_braking_allows():
-    """From a steady 9 g: the stop held while tracking rests at the end of its horizon (7.6 s);
+    """From a steady 9 g: the stop held while tracking rests at the end of its horizon (4.8 s);
     once commanded, sooner stops found by halving rest 1.46 s after it. The arm cannot stop
     sooner than its speed over its top acceleration (sqrt(sqrt(80) g / 8 m) / 2.82 rad/s² =
     1.17 s: the machine file's limits); the sooner stop is within 1.5 times that, keeps every
@@ -317,7 +327,7 @@ def test_a_commanded_stop_from_nine_g_rests_about_as_soon_as_the_arms_braking_al
     f = Follower(M, FollowSettings(deadline_s=1.0), quasi_static(M, np.array([[0.0, 0.0, 9.0]]))[0])
     for _ in range(25):
         f.step(f.t, (0.0, 0.0, 9.0))
-    assert f.held.rests_from() > 7.0  # the held stop: its horizon's end
+    assert f.held.rests_from() > 4.0  # the held stop: its horizon's end
     t_stop = f.t
     f.stop()
     while f.counts.rest_at is None and f.t < t_stop + 10.0:

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..model.machine import Machine
 from ..model.plan import achieved_g
+from ..optimal.backends import Duals
 from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
@@ -157,6 +158,7 @@ class Follower:
         self._next: tuple[np.ndarray, Path, Path] | None = None
         self._jerks = np.zeros(3)
         self._stop_warm: Path | None = None  # the last stop solve's point (found or not), from its start
+        self._stop_duals: Duals | None = None  # the last stop found's multipliers (None after one not found)
         self._last_reason: str | None = None  # why the last cycle fell back (None: it tracked)
         self._cycle_start = 0.0  # perf_counter time the cycle began
         self._no_sooner = 0.0  # in a stop: no stop was found resting sooner than this (s after the held's start)
@@ -229,11 +231,14 @@ class Follower:
         warm = self._stop_warm if self._stop_warm is not None else self.held
         budget = RETRY_ITERATIONS if self._last_reason == "no stop" else None
         stop, stop_sol = self.stopper.plan(x1, warm.later(s.dt), budget,
-                                           deadline=self._cycle_start + STOP_SHARE * s.deadline)
+                                           deadline=self._cycle_start + STOP_SHARE * s.deadline, duals=self._stop_duals)
         # the next stop starts from this one's point, found or not: a stop that needs more
         # iterations than a cycle's gets them over the cycles that follow
         finite = np.all(np.isfinite(stop_sol.u))
         self._stop_warm = stop if stop is not None else Path(x1, stop_sol.u, self.stopper.horizon.h) if finite else None
+        # the multipliers too, from a stop found: the next cycle's stop is nearly the same problem
+        # (2 against 5 iterations at the median on random streams); after one not found, afresh
+        self._stop_duals = stop_sol.duals if stop is not None else None
         if stop is None:
             return "no stop"
         self._next, self._jerks = (x1, stop, plan.later(s.dt)), u

@@ -28,7 +28,7 @@ import numpy as np
 from ..model.kinematics import cabin_g, g_magnitude_squared
 from ..model.machine import AXES, Machine
 from ..model.problem import Solver
-from ..optimal.backends import Banded, Options, Solution, Task
+from ..optimal.backends import Banded, Duals, Options, Solution, Task
 from ..optimal.buffered import Buffered
 from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.grid import Grid, rollout
@@ -77,12 +77,13 @@ class Horizon:
 
     def solve(self, x0: np.ndarray, g: np.ndarray, guess: np.ndarray, factors: dict[str, float] | None = None,
               at_end: tuple = (), max_iter: int | None = None, deadline: float = math.inf,
-              end_from: int | None = None) -> Solution:
-        """From state x0, G demanded g at self.times (2n+1, 3), warm-started at node states guess;
-        at_end, end_from: bounds of named rows at the end (backends.Task); max_iter: this solve's
-        iteration limit (default the horizon's); deadline: the perf_counter time it ends by,
-        converged or not."""
-        task = Task(self.grid, self.k, references(g), x0, deadline=deadline, at_end=at_end, end_from=end_from)
+              end_from: int | None = None, duals: Duals | None = None) -> Solution:
+        """From state x0, G demanded g at self.times (2n+1, 3), warm-started at node states guess
+        (and at duals, the rows' multipliers, where given); at_end, end_from: bounds of named rows
+        at the end (backends.Task); max_iter: this solve's iteration limit (default the
+        horizon's); deadline: the perf_counter time it ends by, converged or not."""
+        task = Task(self.grid, self.k, references(g), x0, deadline=deadline, at_end=at_end, end_from=end_from,
+                    duals=duals)
         guess = guess.copy()
         guess[0] = x0
         options = self.backend.options
@@ -153,17 +154,19 @@ class Stopper:
         return mag[:, None] * way / np.maximum(np.linalg.norm(way, axis=1, keepdims=True), 1e-12)
 
     def plan(self, x0: np.ndarray, warm: Path | None = None, max_iter: int | None = None,
-             deadline: float = math.inf, rest_from: int | None = None) -> tuple[Path | None, Solution]:
+             deadline: float = math.inf, rest_from: int | None = None, duals: Duals | None = None
+             ) -> tuple[Path | None, Solution]:
         """The stop from x0 (None where the solve gives no finite point, or its point breaks a limit
         row or ends away from rest: a point short of the optimum that keeps them is a stop all the
         same) and the solve; warm: an earlier stop, as the guess; max_iter: this solve's limit;
         deadline: the perf_counter time the solve ends by; rest_from: the node from which it is
-        to be at rest (default: the last END_INTERVALS intervals)."""
+        to be at rest (default: the last END_INTERVALS intervals); duals: an earlier stop's
+        multipliers to start from."""
         hz = self.horizon
         guess = warm.guess(hz.grid) if warm is not None else np.tile(x0, (hz.n + 1, 1))
         # an interval's rows bound its midpoint and its end: rest from node j is interval j - 1's on
         end_from = None if rest_from is None else max(rest_from - 1, 0)
-        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter, deadline, end_from)
+        sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter, deadline, end_from, duals)
         if not np.all(np.isfinite(sol.u)):  # converged or not: a stop is wanted feasible, not optimal
             return None, sol
         path = Path(x0, sol.u, hz.h)
@@ -183,6 +186,9 @@ def peak_g(path: Path, m: Machine) -> float:
 
 def stop_seconds(m: Machine, onset: float) -> float:
     """A stop horizon (s) long enough from anywhere the machine goes: |G| from its top down to 1 g
-    at the onset rate, the arm from its top speed to rest at a third of its acceleration, and 2 s."""
+    at the onset rate, the arm from its top speed to rest at two thirds of its acceleration, and
+    1.5 s (HTC-07: 4.9 s, 25 steps; a stop is found from a steady 15.5 g, and a commanded one
+    rests sooner, ~1.5 s from 9 g; at the 7.8 s before, a cycle's stop solve took 0.87 against
+    0.73 ms at the median and 3.4 against 3.1 ms in the slowest 1 % of cycles, random streams)."""
     top = m.arm.max_speed or 4.0
-    return (m.max_g_magnitude - 1.0) / (ONSET_MARGIN * onset) + 3.0 * top / m.arm.max_acceleration + 2.0
+    return (m.max_g_magnitude - 1.0) / (ONSET_MARGIN * onset) + 1.5 * top / m.arm.max_acceleration + 1.5
