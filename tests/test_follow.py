@@ -302,14 +302,58 @@ def test_a_path_rests_from_its_first_node_after_which_every_node_is_at_rest():
 
 
 def test_a_paths_peak_g_is_the_highest_g_of_its_dense_samples():
-    """horizon.peak_g against the largest |G| of the stop's own samples at 200 Hz, from now on."""
+    """horizon.peak_g against the largest |G| of the stop's own samples at 200 Hz, from now on
+    (now on a sub-step's boundary or within one)."""
     from htc_plan.follow.horizon import Stopper, peak_g
     from htc_plan.optimal.warmstart import quasi_static
 
     path, _ = Stopper(M, max_iter=300).plan(quasi_static(M, np.array([[0.0, 0.0, 3.0]]))[0])
-    for later in (path, path.later(1.3)):
+    for later in (path, path.later(0.31), path.later(1.3)):  # 0.31 s: within a sub-step of 0.025 s
         dense = float(np.linalg.norm(later.plan(M, 200.0).g, axis=1).max())
         assert peak_g(later, M) == pytest.approx(dense, abs=2e-3)
+
+
+def test_the_row_check_holds_a_gentler_stop_onset_where_it_is_given():
+    """RowCheck with a machine file's gentler onset (2 g/s on every axis, as factors): a stop
+    from 6 g that keeps HTC-07's own onsets (up to 14.5 g/s along z) but not 2 g/s passes the
+    plain check and fails the gentle one."""
+    from htc_plan.follow.horizon import RowCheck, Stopper
+    from htc_plan.model.machine import AXES
+    from htc_plan.optimal.warmstart import quasi_static
+
+    st = Stopper(M, max_iter=300)
+    path, _ = st.plan(quasi_static(M, np.array([[0.0, 0.0, 6.0]]))[0])
+    onset = np.abs(np.diff(path.plan(M, 200.0).g, axis=0)).max() * 200.0
+    assert onset > 2.5
+    hz = st.horizon
+    gentle = {f"{a}.onset": 2.0 / axis.max_onset for a, axis in zip(AXES, M.axes, strict=True)}
+    assert RowCheck(M, hz.h, hz.n).holds(path) and not RowCheck(M, hz.h, hz.n, gentle).holds(path)
+
+
+def test_a_sooner_stop_cut_short_by_the_cycles_time_leaves_the_soonest_not_found_where_it_was():
+    """Follower._sooner: a solve that ran out of the cycle's time says nothing about the node it
+    tried (the search tries it again); one that ran out of iterations does (the node becomes
+    the soonest not found). Out of range, a rest node is refused."""
+    from htc_plan.follow.horizon import Stopper
+    from htc_plan.model.status import SolverStatus
+    from htc_plan.optimal.warmstart import quasi_static
+
+    for status, moved in ((SolverStatus.TIME_LIMIT, False), (SolverStatus.MAX_ITERATIONS, True)):
+        f = Follower(M, FollowSettings(deadline_s=1.0), quasi_static(M, np.array([[0.0, 0.0, 6.0]]))[0])
+        f.step(f.t, (0.0, 0.0, 6.0))
+        f.stop()
+        tried = []
+
+        def failing(x0, warm=None, max_iter=None, deadline=0.0, rest_from=None, duals=None, status=status,
+                    tried=tried):
+            tried.append(rest_from)
+            return None, type("Sol", (), {"status": status})()
+
+        f.stopper.plan = failing
+        f.step(f.t)
+        assert tried and (f._no_sooner > 0) is moved, (status, f._no_sooner)
+    with pytest.raises(ValueError, match="rest_from"):
+        Stopper(M).plan(np.zeros(8), rest_from=0)
 
 
 def test_a_commanded_stop_from_nine_g_rests_about_as_soon_as_the_arms_braking_allows():

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..model.machine import Machine
 from ..model.plan import achieved_g
+from ..model.status import SolverStatus
 from ..optimal.backends import Duals
 from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
@@ -161,7 +162,8 @@ class Follower:
         self._stop_duals: Duals | None = None  # the last stop found's multipliers (None after one not found)
         self._last_reason: str | None = None  # why the last cycle fell back (None: it tracked)
         self._cycle_start = 0.0  # perf_counter time the cycle began
-        self._no_sooner = 0.0  # in a stop: no stop was found resting sooner than this (s after the held's start)
+        self._no_sooner = 0.0  # in a stop: no stop rests sooner than this, s from now, that was found
+        self._stop_peak: float | None = None  # in a stop: the held stop's highest |G| when the stop began (g)
         # (cycle start s, the arm's angle then rad, the motion over the cycle from its offset)
         self.trace: list[tuple[float, float, Path]] = []
 
@@ -304,20 +306,27 @@ class Follower:
         """In a stop, a stop from x1 (where the held one goes on from) that rests sooner, sought by
         halving: rest from the node halfway between the soonest not found and the held stop's rest.
         Held in its place when it keeps every limit row, rests from that node on and gives no
-        |G| more than SOONER_RISE_G above the held one's highest (braking the arm harder adds its
-        tangential G: a sooner stop is not one that presses the trainee harder); else that node
-        is the soonest not found. One solve a cycle until the two are a control step apart."""
+        |G| more than SOONER_RISE_G above the highest of the stop held when the stop began
+        (braking the arm harder adds its tangential G: a sooner stop is not one that presses the
+        trainee harder); else, where its solve ran to its end (not cut short by the cycle's
+        time), that node is the soonest not found. One solve a cycle until the two are a control
+        step apart."""
         hz, dt = self.stopper.horizon, self.settings.dt
+        if self._stop_peak is None:
+            self._stop_peak = peak_g(self.held, self.machine)
         self._no_sooner = max(self._no_sooner - dt, 0.0)
         rest = self.held.rests_from()
         node = math.ceil(round((self._no_sooner + rest) / 2 / hz.h, 9))
-        if node * hz.h >= rest - 1e-9:
+        deadline = start + STOP_SHARE * self.settings.deadline
+        if node * hz.h >= rest - 1e-9 or time.perf_counter() >= deadline:
             return
-        sooner, _ = self.stopper.plan(x1, self.held, RETRY_ITERATIONS, start + STOP_SHARE * self.settings.deadline,
-                                      rest_from=node)
-        if sooner is not None and peak_g(sooner, self.machine) <= peak_g(self.held, self.machine) + SOONER_RISE_G:
+        try:
+            sooner, sol = self.stopper.plan(x1, self.held, RETRY_ITERATIONS, deadline, rest_from=node)
+        except Exception:  # noqa: BLE001 - a solver fault leaves the held stop, never a crash
+            return
+        if sooner is not None and peak_g(sooner, self.machine) <= self._stop_peak + SOONER_RISE_G:
             self.held = sooner
-        else:
+        elif sol.status is not SolverStatus.TIME_LIMIT:
             self._no_sooner = node * hz.h
 
     def _advance(self, path: Path, x1: np.ndarray) -> None:

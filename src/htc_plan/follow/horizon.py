@@ -31,7 +31,7 @@ from ..model.problem import Solver
 from ..optimal.backends import Banded, Duals, Options, Solution, Task
 from ..optimal.buffered import Buffered
 from ..optimal.declaration import Terms, bounds, data, declared, features
-from ..optimal.grid import Grid, rollout
+from ..optimal.grid import Grid, dense, rollout
 from ..optimal.vectors import NPAR, Reference, State
 from .motion import REST, Path, at_rest
 
@@ -101,14 +101,15 @@ class RowCheck:
     """Every declared limit row (by name, the machine's own bounds, no margin) of motions of n
     intervals of h s, evaluated on SUBSTEPS sub-steps of each, at their start, midpoint and end:
     the onset rates, G ranges, arm speed, joint accelerations, angles and jerks (and the cabin's
-    motion where the machine limits it) of the exact polynomials, about 60 points a second."""
+    motion where the machine limits it) of the exact polynomials, about 60 points a second;
+    factors: limits held lower by name (a stop's gentler onset)."""
 
-    def __init__(self, machine: Machine, h: float, n: int) -> None:
+    def __init__(self, machine: Machine, h: float, n: int, factors: dict[str, float] | None = None) -> None:
         self.sub = h / SUBSTEPS
         f = features(machine, Terms())
         k = data(machine, self.sub, Terms())
         self.fn = Buffered(declared(f).values, n * SUBSTEPS, [k], threads=1)
-        self.lo, self.hi = bounds(k, margin=1.0, f=f)
+        self.lo, self.hi = bounds(k, factors, margin=1.0, f=f)
         self.par = np.zeros((n * SUBSTEPS, NPAR))  # the demand enters no limit row
 
     def holds(self, path: Path) -> bool:
@@ -135,7 +136,10 @@ class Stopper:
         # transient (the follower falls back along the gentle stop it holds)
         self.factors = {f"{a}.onset": ONSET_MARGIN * min(1.0, self.onset / axis.max_onset)
                         for a, axis in zip(AXES, machine.axes, strict=True)}
-        self.check = RowCheck(machine, self.horizon.h, self.horizon.n)
+        # the machine's own limits, and a machine file's gentler stop onset where it sets one
+        self.check = RowCheck(machine, self.horizon.h, self.horizon.n,
+                              {f"{a}.onset": min(1.0, self.onset / axis.max_onset)
+                               for a, axis in zip(AXES, machine.axes, strict=True)})
         # two nodes within ±b of an angle, their accelerations within ±b: the rate between is within ~2b/h
         b = {"arm.speed": REST / 4, "arm.acceleration": REST / 4, "roll.angle": REST * h / 4,
              "roll.acceleration": REST / 4, "pitch.angle": REST * h / 4, "pitch.acceleration": REST / 4}
@@ -164,8 +168,10 @@ class Stopper:
         multipliers to start from."""
         hz = self.horizon
         guess = warm.guess(hz.grid) if warm is not None else np.tile(x0, (hz.n + 1, 1))
-        # an interval's rows bound its midpoint and its end: rest from node j is interval j - 1's on
-        end_from = None if rest_from is None else max(rest_from - 1, 0)
+        # the rest rows bound an interval's end: rest from node j is interval j - 1's on
+        if rest_from is not None and not 1 <= rest_from <= hz.n:
+            raise ValueError(f"rest_from {rest_from}: a node from 1 to {hz.n}")
+        end_from = None if rest_from is None else rest_from - 1
         sol = hz.solve(x0, self.demand(x0), guess, self.factors, self.at_end, max_iter, deadline, end_from, duals)
         if not np.all(np.isfinite(sol.u)):  # converged or not: a stop is wanted feasible, not optimal
             return None, sol
@@ -176,19 +182,21 @@ class Stopper:
 
 
 def peak_g(path: Path, m: Machine) -> float:
-    """The highest |G| (g) along what is left of path (from the sub-step it is in), on SUBSTEPS
-    sub-steps of each of its steps (|G| is the arm's alone: its speed and acceleration)."""
-    x = rollout(path.x0, np.repeat(path.u, SUBSTEPS, axis=0), path.h / SUBSTEPS)
-    x = x[math.floor(path.offset / path.h * SUBSTEPS + 1e-9):]
-    s = State.of(x)
-    return float(np.sqrt(np.max(g_magnitude_squared(s.psi_d, s.psi_dd, m.arm_length_m, m.gravity_m_per_s2))))
+    """The highest |G| (g) along what is left of path, from now on, sampled SUBSTEPS times each
+    of its steps and at its end (|G| is the arm's alone: its speed and acceleration)."""
+    end = len(path.u) * path.h
+    t = np.append(np.arange(path.offset, end, path.h / SUBSTEPS), end)
+    joints = dense(Grid(0.0, path.h, len(path.u)), path.nodes, path.u, t)
+    return float(np.sqrt(np.max(g_magnitude_squared(joints[:, 1], joints[:, 2], m.arm_length_m,
+                                                    m.gravity_m_per_s2))))
 
 
 def stop_seconds(m: Machine, onset: float) -> float:
     """A stop horizon (s) long enough from anywhere the machine goes: |G| from its top down to 1 g
     at the onset rate, the arm from its top speed to rest at two thirds of its acceleration, and
-    1.5 s (HTC-07: 4.9 s, 25 steps; a stop is found from a steady 15.5 g, and a commanded one
-    rests sooner, ~1.5 s from 9 g; at the 7.8 s before, a cycle's stop solve took 0.87 against
-    0.73 ms at the median and 3.4 against 3.1 ms in the slowest 1 % of cycles, random streams)."""
+    1.5 s (HTC-07: 4.94 s, 25 steps of 0.2 s; a stop is found from a steady 15.5 g, and a
+    commanded one rests sooner, ~1.5 s from 9 g; at the 7.8 s before, a cycle's stop solve took
+    0.87 against 0.73 ms at the median and 3.4 against 3.1 ms in the slowest 1 % of cycles, and
+    the random streams fell back 133 against 173 times in 15,000 cycles: benchmarks/RESULTS.md)."""
     top = m.arm.max_speed or 4.0
     return (m.max_g_magnitude - 1.0) / (ONSET_MARGIN * onset) + 1.5 * top / m.arm.max_acceleration + 1.5
