@@ -70,6 +70,22 @@ def test_a_solve_started_at_a_nearby_problems_multipliers_takes_fewer_iterations
     assert np.all(pt.lam_l == windows.DUAL_START_FLOOR) and np.all(pt.lam_u == 0.0)
 
 
+def test_each_iterate_the_callback_sees_carries_the_objective_and_the_residuals_of_its_point():
+    """The callback's Iterate: its iteration number, and the objective, primal and dual residuals
+    of the point it reports; the last one is the point the solve ends at."""
+    n = 12
+    p = np.linspace(-2.5, 2.5, n)[:, None]
+    fns = functions(n, lambda z, q: (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+    seen = []
+    res = ipm.solve(fns, p, np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST, callback=seen.append)
+    assert [it.iteration for it in seen] == list(range(res.iterations + 1))
+    last = seen[-1]
+    assert last.objective == res.objective and last.primal == res.primal_infeasibility
+    assert last.dual == res.dual_infeasibility
+    assert seen[0].objective == pytest.approx(float(np.sum(p**2)))  # from y = 0: Σ p²
+    assert all(isinstance(x, float) for it in seen for x in (it.objective, it.primal, it.dual))
+
+
 def test_non_convex_double_well_reaches_its_local_minimum():
     """min Σ (v² − 1)² from v = 0.2, where the Hessian is negative (−4 at v = 0): the method
     must regularise (the iterates report the δ it added), and it ends in the nearer minimum v = 1

@@ -3,6 +3,7 @@ to monotone mode, feasibility restoration that succeeds and that fails, and the 
 regularisation, which must not hide a LAPACK error (problems built as in test_ipm.py)."""
 
 import math
+import time
 
 import casadi as ca
 import numpy as np
@@ -42,19 +43,47 @@ def test_free_mode_whose_line_search_fails_gives_way_to_monotone_mode():
     assert iterates[k + 1].objective == iterates[k].objective
     assert iterates[k + 1].mu == ipm.MONOTONE_SHARE  # the residuals beyond 1: μ fixed at its largest start
     assert res.restorations == ()
+    # each barrier subproblem solved, μ goes down by IPOPT's rule (×0.2 or to μ^1.5, the smaller),
+    # once or more within an iteration: 0.1 → 0.02 → 0.0028 → ...
+    mus = [it.mu for it in iterates[k + 1:]]
+    steps = [(a, b) for a, b in zip(mus, mus[1:], strict=False) if b != a]
+    assert steps and all(b < a for a, b in steps)
+    for a, b in steps:
+        chain = [a]
+        while chain[-1] > b * (1 + 1e-12):
+            chain.append(max(1e-11, min(ipm.KAPPA_MU * chain[-1], chain[-1] ** ipm.THETA_MU)))
+        assert chain[-1] == pytest.approx(b, rel=1e-12), (a, b, chain)
+    assert steps[0] == (ipm.MONOTONE_SHARE, pytest.approx(0.02))
 
 
-def test_free_mode_without_progress_gives_way_to_monotone_mode():
+def test_free_mode_whose_barrier_parameter_wanders_off_gives_way_to_monotone_mode():
     """min Σ v subject to v_k² + v_k−1² = 1 from v = 0 (the two fixed variables 0 too): the answer
-    alternates −1 and nearly 0, where the row's gradient 2·v nearly vanishes, and Mehrotra's free
-    barrier parameter wanders off without 10 % progress for FREE_PATIENCE iterations; monotone mode
-    then converges."""
+    alternates −1 and nearly 0, where the row's gradient 2·v nearly vanishes; Mehrotra's free
+    barrier parameter wanders off (to about 10⁴), free mode's line search fails at iteration 30,
+    and monotone mode then converges."""
     n = 4
     fns = functions(n, lambda z, q: z[2], lambda z, q: [z[2] ** 2 + z[1] ** 2])
     res, iterates = _solve(fns, np.zeros((n, 1)), np.zeros(n + 2), bounds(n, (1.0, 1.0)))
     assert res.status is SolverStatus.SUCCEEDED
-    assert _modes_switch_once(res, iterates) and res.monotone_from == ipm.FREE_PATIENCE
+    assert _modes_switch_once(res, iterates) and res.monotone_from == 30
+    assert max(it.mu for it in iterates[: res.monotone_from]) > 1e3
     assert np.allclose(res.y[2::2], -1.0, atol=1e-7) and np.all(np.abs(res.y[3::2]) < 1e-3)
+
+
+def test_free_mode_without_progress_gives_way_to_monotone_mode(monkeypatch):
+    """Free mode whose every step is accepted but moves nothing (the clipped QP, its line search
+    always accepting, its point never advanced): no 10 % progress of the scaled error, and after
+    FREE_PATIENCE iterations without it, monotone mode from then on."""
+    n = 12
+    p = np.linspace(-2.5, 2.5, n)[:, None]
+    fns = functions(n, lambda z, q: (z[2] - q[0]) ** 2, lambda z, q: [z[2]])
+    monkeypatch.setattr(ipm, "_search", lambda pb, state, nt, st, ap, target: 1.0)
+    monkeypatch.setattr(ipm, "_advance", lambda pb, state, res, st, steps, target: None)
+    iterates = []
+    res = ipm.solve(fns, p, np.zeros(n + 2), *bounds(n, (-1.0, 1.0)), ST, max_iter=ipm.FREE_PATIENCE + 5,
+                    callback=iterates.append)
+    assert res.status is SolverStatus.MAX_ITERATIONS
+    assert _modes_switch_once(res, iterates) and res.monotone_from == ipm.FREE_PATIENCE
 
 
 def test_a_restoration_that_succeeds_and_the_solve_goes_on_to_converge():
@@ -147,16 +176,34 @@ def test_steps_that_stall_with_the_rows_broken_end_in_a_restoration_from_the_cur
     monkeypatch.setattr(ipm, "_search", lambda pb, state, nt, st, ap, target: ipm.STALL_STEP / 10)
     asked = []
 
+    restored = Restoration(iterations=2, status=SolverStatus.INFEASIBLE, reason="the rows cannot all hold here")
+
     def restore(fns_, lay, par_, pt, mu, deadline):
-        asked.append((pt, mu))
-        return Restoration(iterations=2, status=SolverStatus.INFEASIBLE, reason="the rows cannot all hold here")
+        asked.append((pt, mu, deadline, fns_, par_))
+        return restored
 
     monkeypatch.setattr(restoration, "restore", restore)  # ipm imports it where it first needs it
-    res, iterates = _solve(fns, par, y0, lo_hi)
+    deadline = time.perf_counter() + 1000.0
+    iterates = []
+    res = ipm.solve(fns, par, y0, *lo_hi, ST, callback=iterates.append, deadline=deadline)
     assert len(asked) == 1 and isinstance(asked[0][0], Point) and asked[0][1] > 0
+    assert asked[0][2] == deadline and res.restorations == (restored,)  # the solve's own deadline, and recorded
+    assert asked[0][3] is fns and asked[0][4] is par  # the solve's own functions and stage parameters
     assert np.array_equal(asked[0][0].y, res.point.y)  # from where the stalled steps had got to
     assert res.status is SolverStatus.INFEASIBLE and len(iterates) == ipm.STALL_ITERATIONS
     assert res.detail.startswith(f"stalled: {ipm.STALL_ITERATIONS} steps in a row") and "cannot all hold" in res.detail
+
+
+def test_a_stall_whose_restoration_gives_no_reason_ends_with_the_stall_alone(monkeypatch):
+    """As above, restoration failing without a reason of its own: the solve's detail is the
+    stall's, with nothing appended."""
+    fns, par, y0, lo_hi = _broken_row_problem()
+    monkeypatch.setattr(ipm, "_search", lambda pb, state, nt, st, ap, target: ipm.STALL_STEP / 10)
+    monkeypatch.setattr(restoration, "restore", lambda *args: Restoration(iterations=1))
+    res, _ = _solve(fns, par, y0, lo_hi)
+    assert res.status is SolverStatus.LINE_SEARCH_FAILED
+    stalled = f"stalled: {ipm.STALL_ITERATIONS} steps in a row shorter than {ipm.STALL_STEP:g} with the rows broken"
+    assert res.detail == stalled
 
 
 def test_a_monotone_line_search_that_never_finds_a_step_ends_after_the_last_restoration(monkeypatch):
