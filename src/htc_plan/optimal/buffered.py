@@ -34,8 +34,9 @@ def sole_blas_thread() -> AbstractContextManager:
 def _blas():  # noqa: ANN202 - threadpoolctl's ThreadpoolController
     """The BLAS libraries of this process when its first solve starts: numpy's. scipy's LAPACK
     (the banded Cholesky's, with an OpenBLAS of its own) is loaded at the first factorisation,
-    after it, and keeps its threads: held to one too, the verification plan took 6 % longer as
-    a whole command and the ten-minute sequence no less (benchmarks/RESULTS.md). Where the host
+    after it, and keeps its threads: held to one too, the verification plan took 3.4 % longer
+    as a whole command (248.7 against 240.5 ms, interleaved) and the ten-minute sequence no less
+    (benchmarks/RESULTS.md). Where the host
     process loaded scipy's LAPACK before, it is held too (the same plans, a little slower)."""
     from threadpoolctl import ThreadpoolController
 
