@@ -131,15 +131,15 @@ class Stopper:
         seconds = seconds or stop_seconds(machine, self.onset)
         n = max(2, math.ceil(seconds / h))
         self.horizon = Horizon(machine, h, n, max_iter, STOP_TOL, Terms(rest_weight=rest_weight))
-        # the tracking's (ONSET_FACTORS: a state it reaches is one a stop can start from); a machine
-        # file's gentler stop onset lowers them, and then a stop may not be found from a fast
+        # each axis's onset limit held to the stop's onset where that is gentler (a machine file's)
+        gentle = {f"{a}.onset": min(1.0, self.onset / axis.max_onset)
+                  for a, axis in zip(AXES, machine.axes, strict=True)}
+        # the solve's: the tracking's (ONSET_FACTORS: a state it reaches is one a stop can start
+        # from), lowered by a gentler stop onset, and then a stop may not be found from a fast
         # transient (the follower falls back along the gentle stop it holds)
-        self.factors = {f"{a}.onset": ONSET_MARGIN * min(1.0, self.onset / axis.max_onset)
-                        for a, axis in zip(AXES, machine.axes, strict=True)}
-        # the machine's own limits, and a machine file's gentler stop onset where it sets one
-        self.check = RowCheck(machine, self.horizon.h, self.horizon.n,
-                              {f"{a}.onset": min(1.0, self.onset / axis.max_onset)
-                               for a, axis in zip(AXES, machine.axes, strict=True)})
+        self.factors = {name: ONSET_MARGIN * share for name, share in gentle.items()}
+        # the check's: the machine's own limits, and the gentler stop onset where there is one
+        self.check = RowCheck(machine, self.horizon.h, self.horizon.n, gentle)
         # two nodes within ±b of an angle, their accelerations within ±b: the rate between is within ~2b/h
         b = {"arm.speed": REST / 4, "arm.acceleration": REST / 4, "roll.angle": REST * h / 4,
              "roll.acceleration": REST / 4, "pitch.angle": REST * h / 4, "pitch.acceleration": REST / 4}
