@@ -99,25 +99,45 @@ def timing(args: argparse.Namespace) -> None:
 
 
 def tracking(args: argparse.Namespace) -> None:
-    header("largest | RMS |G error| over the demand, g; the limits each breaks")
+    header("largest | RMS |G error| over the demand, g; the limits each breaks; where the demand leaves "
+           "the machine's G ranges, also against the demand within them")
     cols = [f"follow, preview {p:g} s" for p in args.previews]
     print("| problem | offline optimal | live baseline | " + " | ".join(cols) + " |")
     print("|---|---|---|" + "---|" * len(cols))
+    goals = []
     for path in library():
         problem = load_problem(path)
         best = solve(problem, "optimal")
         base = live_baseline(problem)
-        cells = [cell(errors(best.plan, problem), best.verification),
-                 cell(errors(base, problem), verify(base, problem.machine))]
+        found = {"offline": errors(best.plan, problem), "baseline": errors(base, problem)}
+        cells = [cell(found["offline"], best.verification), cell(found["baseline"], verify(base, problem.machine))]
         for p in args.previews:
             r = replay(problem, FollowSettings(preview_s=p))
-            cells.append(cell(errors(r.plan, problem), verify(r.plan, problem.machine)))
+            found[p] = errors(r.plan, problem)
+            cells.append(cell(found[p], verify(r.plan, problem.machine)))
         print(f"| {path.stem} | " + " | ".join(cells) + " |", flush=True)
+        goals.append((path.stem, found))
+    print("\nThe goals, as ratios of largest errors: the follower with 1 s of preview to the offline optimum "
+          "(goal: at most 1.5), without preview to the live baseline (goal: at most 1), and the same "
+          "within the machine's G ranges:\n")
+    print("| problem | preview 1 s / offline | preview 0 / baseline | the same within the ranges |")
+    print("|---|---|---|---|")
+    for name, found in goals:
+        print(f"| {name} | {ratio(found, 1.0, 'offline')} | {ratio(found, 0.0, 'baseline')} | "
+              f"{ratio(found, 0.0, 'baseline', 'max_error_in_range_g')} |")
+
+
+def ratio(found: dict, a: object, b: str, key: str = "max_error_g") -> str:
+    """found[a]'s key over found[b]'s, or "-" where a was not run."""
+    return f"{found[a][key] / found[b][key]:.2f}" if a in found else "-"
 
 
 def cell(e: dict[str, float], v) -> str:  # noqa: ANN001
     broken = ", ".join(c.name for c in v.violated)
-    return f"{e['max_error_g']:.3f} / {e['rms_error_g']:.3f}" + (f" ({broken})" if broken else "")
+    text = f"{e['max_error_g']:.4f} / {e['rms_error_g']:.4f}"
+    if abs(e["max_error_in_range_g"] - e["max_error_g"]) > 1e-9:
+        text += f"; within the ranges {e['max_error_in_range_g']:.4f} / {e['rms_error_in_range_g']:.4f}"
+    return text + (f" ({broken})" if broken else "")
 
 
 def stops(args: argparse.Namespace) -> None:

@@ -130,7 +130,14 @@ def follow_text(f: dict) -> str:
             f"{f['deadline_misses']} deadline misses, {f['fallbacks']} fall-backs\n"
             f"  stops: {stops}; time to rest {rest}\n"
             f"  tracking over the demand: largest |G error| {f['tracking']['max_error_g']:.3f} g, "
-            f"RMS {f['tracking']['rms_error_g']:.3f} g\n"
+            f"RMS {f['tracking']['rms_error_g']:.3f} g{_in_range(f['tracking'])}\n"
             f"  the live baseline (the paper's method on the commands as they come): largest "
-            f"{b['max_error_g']:.3f} g, RMS {b['rms_error_g']:.3f} g, "
+            f"{b['max_error_g']:.3f} g, RMS {b['rms_error_g']:.3f} g{_in_range(b)}, "
             + (f"breaks {', '.join(b['violated'])}" if b["violated"] else "keeps every limit"))
+
+
+def _in_range(e: dict) -> str:
+    """The error against the demand within the machine's G ranges, where the demand leaves them."""
+    if abs(e["max_error_in_range_g"] - e["max_error_g"]) <= 1e-9:
+        return ""
+    return f" (within the machine's G ranges: largest {e['max_error_in_range_g']:.3f} g)"

@@ -7,7 +7,8 @@ verified stop to rest always held from the state it commands.
     f.stop()                              # the controlled stop, from the next cycle on
 
 Each cycle it solves the tracking horizon (`horizon.Horizon`: the command extrapolated and held,
-or its preview, within the machine's reach) from the current state, takes one cycle of its
+or its preview with its trend carried on past its end, within the machine's reach) from the
+current state, takes one cycle of its
 first jerks (or, where that step breaks a limit row, the last cycle's solution's next step),
 checks that step's limit rows, and plans and checks the stop from the state the step ends in
 (`horizon.Stopper`). Only then is the step commanded and that stop held. Where the solve fails,
@@ -49,6 +50,18 @@ SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 SOONER_RISE_G = 0.05  # a sooner stop's |G| may rise this far above the held one's highest (g)
 
 
+def within_reach(g: np.ndarray, m: Machine, share: float = REACH) -> np.ndarray:
+    """G demanded (k, 3) brought within share of each of machine m's G ranges and of the arm's top
+    |G|: a demand the machine cannot give is tracked as the nearest it can (a horizon asked for
+    more starts infeasible, and its first iterations' steps break the limits it cannot meet)."""
+    low = np.array([a.min_g for a in m.axes]) * share
+    high = np.array([a.max_g for a in m.axes]) * share
+    g = np.clip(g, low, high)
+    mag = np.linalg.norm(g, axis=1, keepdims=True)
+    top = m.max_g_magnitude * share if m.arm.max_speed else np.inf
+    return np.where(mag > top, g * top / np.maximum(mag, 1e-12), g)
+
+
 @dataclass(frozen=True)
 class FollowSettings:
     """rate_hz: control cycles per second; horizon_s, control_dt_s: the tracking horizon (default
@@ -58,7 +71,12 @@ class FollowSettings:
     1 s of it, while without one the finer grid falls back about twice as often on random
     pilot-like streams); preview_s: how far ahead commands are known;
     watchdog_s: silence (s) after which the follower stops; extrapolate_s: how far the command
-    is extrapolated at its last rate of change where no preview is given (0: held); deadline_s:
+    is extrapolated at its last rate of change where no preview is given (0: held);
+    preview_trend_g_per_s: how far the command is carried past the preview's end at the
+    preview's last rate of change, in g per second of preview (0: held there; near 1 g the
+    arm's speed goes as the square root of the horizontal G, so a return to 1 g needs the most
+    notice: with 1 s of preview soyuz-ballistic-reentry's is tracked within 1.3 against 2.9
+    times the offline optimum's largest error); deadline_s:
     a cycle's compute time after which its answer is discarded (default the cycle, 1/rate_hz);
     stop_onset_g_per_s: the stop's onset rate (default the machine file's [stop] onset_g_per_s,
     else its Gz limit); steady_weight: the tracking horizon's weight on the distance from a
@@ -75,6 +93,7 @@ class FollowSettings:
     stop_onset_g_per_s: float | None = None
     max_iter: int = 15
     extrapolate_s: float = 0.3
+    preview_trend_g_per_s: float = 0.3
     steady_weight: float = 1e-4
 
     @property
@@ -176,7 +195,8 @@ class Follower:
     def step(self, t: float, g: tuple[float, float, float] | np.ndarray | None = None,
              preview: np.ndarray | None = None) -> Setpoint:
         """The setpoint for t + 1/rate_hz from the command at t (None: none came this cycle);
-        preview: G commanded at the tracking horizon's nodes and midpoints, (2n+1, 3), where known."""
+        preview: G commanded at the tracking horizon's nodes and midpoints, (2n+1, 3), where known
+        (those past preview_s are not read: _carried)."""
         s = self.settings
         start = self._cycle_start = time.perf_counter()
         self.counts.cycles += 1
@@ -210,10 +230,11 @@ class Follower:
     def _try(self, preview: np.ndarray | None) -> str | None:
         """One cycle's candidate: None when it is ready in self._next, else why not."""
         s, hz = self.settings, self.track
-        g = self._within_reach(preview if preview is not None else self._extrapolated())
+        g = within_reach(self._carried(preview) if preview is not None else self._extrapolated(),
+                         self.machine)
         guess = self._guess(g)
         try:
-            sol = hz.solve(self.x, g, guess, ONSET_FACTORS,
+            sol = hz.solve(self.x, g, guess, ONSET_FACTORS, at_end=self._one_way(), end_from=0,
                            deadline=self._cycle_start + TRACK_SHARE * s.deadline)
             plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
@@ -246,23 +267,37 @@ class Follower:
         self._next, self._jerks = (x1, stop, plan.later(s.dt)), u
         return None
 
-    def _within_reach(self, g: np.ndarray) -> np.ndarray:
-        """G demanded (k, 3) brought within REACH of each axis's range and of the arm's top |G|: a
-        demand the machine cannot give is tracked as the nearest it can (a horizon asked for more
-        starts infeasible, and its first iterations' steps break the limits it cannot meet)."""
-        m = self.machine
-        low = np.array([a.min_g for a in m.axes]) * REACH
-        high = np.array([a.max_g for a in m.axes]) * REACH
-        g = np.clip(g, low, high)
-        mag = np.linalg.norm(g, axis=1, keepdims=True)
-        top = m.max_g_magnitude * REACH if m.arm.max_speed else np.inf
-        return np.where(mag > top, g * top / np.maximum(mag, 1e-12), g)
-
     def _extrapolated(self) -> np.ndarray:
         """The command over the horizon's nodes and midpoints (2n+1, 3) where nothing of its future
         is known: moving on at its last rate of change for extrapolate_s, then held."""
         tau = np.minimum(self.track.times, self.settings.extrapolate_s)[:, None]
         return self.command + self.slope * tau
+
+    def _one_way(self) -> tuple[tuple[str, float, float], ...]:
+        """The tracking horizon's arm speed held to the sign it has now (positive from rest): |G|
+        is the same either way round, and an arm that reverses passes through 1 g; without it a
+        solve cut short at its time share could start a swing (the arm braked hard through
+        zero, its tangential load standing in for the spin's), as on suborbital-blue with 0.5 s
+        of preview, 1.47 against 0.022 g."""
+        top = self.machine.arm.max_speed or math.inf
+        return (("arm.speed", -top, 0.0),) if self.x[0] < 0 else (("arm.speed", 0.0, top),)
+
+    def _carried(self, preview: np.ndarray) -> np.ndarray:
+        """The command over the horizon's nodes and midpoints (2n+1, 3) from its preview there: as
+        previewed up to preview_s (what the preview gives later is not looked at), then carried
+        on at the preview's last rate of change until it has moved preview_trend_g_per_s ×
+        preview_s, then held: a scripted profile's ramp mostly goes on, for how long is not known,
+        so the farther the command is known ahead the farther its trend is trusted."""
+        times, s = self.track.times, self.settings
+        known = int(np.searchsorted(times, s.preview_s + 1e-9)) - 1
+        g = np.asarray(preview, dtype=float).copy()
+        if known < 1:
+            return g
+        slope = (g[known] - g[known - 1]) / (times[known] - times[known - 1])
+        speed = float(np.linalg.norm(slope))
+        reach = s.preview_trend_g_per_s * s.preview_s / speed if speed > 0 else 0.0
+        g[known + 1:] = g[known] + slope * np.minimum(times[known + 1:] - times[known], reach)[:, None]
+        return g
 
     def _guess(self, g: np.ndarray) -> np.ndarray:
         """The warm start at the horizon's nodes: the last solution one cycle on; where there is

@@ -15,17 +15,22 @@ import numpy as np
 from ..model.plan import Plan, achieved_g, make_plan
 from ..model.problem import Method, Problem
 from ..optimal.warmstart import initial_state
-from .follower import Follower, FollowSettings
+from .follower import Follower, FollowSettings, within_reach
 
 AFTER_S = 30.0  # the longest a stop after the demand's end is followed for
 
 
 def errors(plan: Plan, problem: Problem) -> dict[str, float]:
-    """The largest and RMS |G − demand| (g) of plan over the demand's own time."""
+    """The largest and RMS |G − demand| (g) of plan over the demand's own time, and the same
+    against the demand brought within the machine's G ranges and top |G| (follower.within_reach:
+    what any motion that keeps them could give; the two differ only where the demand leaves them)."""
     inside = plan.t <= float(problem.demand.t[-1]) + 1e-9
-    err = np.linalg.norm(plan.g - plan.g_ref, axis=1)[inside]
-    return {"max_error_g": float(err.max()) if err.size else 0.0,
-            "rms_error_g": float(np.sqrt(np.mean(err**2))) if err.size else 0.0}
+    out: dict[str, float] = {}
+    for suffix, ref in (("", plan.g_ref), ("_in_range", within_reach(plan.g_ref, problem.machine, 1.0))):
+        err = np.linalg.norm(plan.g - ref, axis=1)[inside]
+        out[f"max_error{suffix}_g"] = float(err.max()) if err.size else 0.0
+        out[f"rms_error{suffix}_g"] = float(np.sqrt(np.mean(err**2))) if err.size else 0.0
+    return out
 
 
 def report(r: Replay, problem: Problem) -> dict[str, object]:

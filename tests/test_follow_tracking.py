@@ -1,0 +1,135 @@
+"""The follower's tracking horizon: its preview carried past its end, its arm kept turning one
+way, and tracking measured against what the machine can give."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from htc_plan.follow import Follower, FollowSettings
+from htc_plan.follow.follower import within_reach
+from htc_plan.follow.horizon import ONSET_FACTORS
+from htc_plan.follow.replay import errors, replay
+from htc_plan.model.demand import Demand
+from htc_plan.model.machine import default_machine
+from htc_plan.model.problem import Problem
+from htc_plan.optimal.warmstart import quasi_static
+from htc_plan.planning import solve
+
+M = default_machine()
+
+
+def ramp_preview(f: Follower, known_s: float, start_g: float, slope: float) -> np.ndarray:
+    """Gx ramped from start_g at slope (g/s) at the horizon's nodes up to known_s, held after (as
+    a replay gives it), with Gz at 1 g."""
+    tau = np.minimum(f.track.times, known_s)
+    return np.column_stack([start_g + slope * tau, np.zeros_like(tau), np.ones_like(tau)])
+
+
+def test_a_previewed_trend_is_carried_past_the_preview_until_it_has_moved_its_share_then_held():
+    """1 s of preview of Gx falling at 0.5 g/s from 2 g: carried 0.3 g per second of preview past
+    the preview's end, i.e. 0.6 s more to 1.2 g, then held; what is previewed is kept as it is."""
+    f = Follower(M, FollowSettings(preview_s=1.0))
+    times = f.track.times
+    preview = ramp_preview(f, 1.0, 2.0, -0.5)
+    g = f._carried(preview)
+    known = times <= 1.0 + 1e-9
+    np.testing.assert_array_equal(g[known], preview[known])
+    expected = 2.0 - 0.5 * np.minimum(times, 1.6)
+    np.testing.assert_allclose(g[:, 0], expected, atol=1e-12)
+    np.testing.assert_array_equal(g[:, 1:], preview[:, 1:])
+    assert times[-1] > 1.6 + 0.2  # the held part is there to see
+
+
+def test_a_preview_is_read_up_to_preview_s_only_and_a_flat_one_or_a_zero_share_is_held():
+    f = Follower(M, FollowSettings(preview_s=1.0))
+    times = f.track.times
+    preview = ramp_preview(f, 1.0, 2.0, -0.5)
+    later = preview.copy()
+    later[times > 1.0 + 1e-9] = np.nan  # whatever a caller sends past the preview is not read
+    np.testing.assert_array_equal(f._carried(later), f._carried(preview))
+    flat = ramp_preview(f, 1.0, 2.0, 0.0)
+    np.testing.assert_array_equal(f._carried(flat), flat)
+    held = Follower(M, FollowSettings(preview_s=1.0, preview_trend_g_per_s=0.0))
+    np.testing.assert_array_equal(held._carried(preview), preview)
+
+
+def test_twice_the_preview_carries_the_trend_twice_as_far():
+    """Gx falling at 1 g/s from 4 g: carried 0.3 g past 1 s of preview, 0.6 g past 2 s."""
+    for preview_s in (1.0, 2.0):
+        f = Follower(M, FollowSettings(preview_s=preview_s))
+        g = f._carried(ramp_preview(f, preview_s, 4.0, -1.0))
+        assert g[-1, 0] == pytest.approx(4.0 - preview_s - 0.3 * preview_s), preview_s
+
+
+def return_to_one_g() -> Problem:
+    """Gx from 2 g down to 0 at soyuz-ballistic-reentry's 0.1333 g/s with Gz at 1 g, then 5 s at
+    1 g: near 1 g the arm's speed goes as the square root of the horizontal G, so its last
+    seconds need notice."""
+    t = np.array([0.0, 1.0, 1.0 + 2.0 / 0.1333, 6.0 + 2.0 / 0.1333])
+    g = np.array([[2.0, 0.0, 1.0], [2.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    return Problem("return", M, Demand(t, g))
+
+
+@pytest.mark.slow
+def test_a_return_to_one_g_is_tracked_within_the_goal_with_1_s_of_preview_and_not_when_it_is_held():
+    """The issue's goal (within 1.5 times the offline optimum's largest error, with 1 s of
+    preview) on the return to 1 g: met with the trend carried (1.10 when written), missed with
+    the preview held after its end (1.78)."""
+    p = return_to_one_g()
+    offline = errors(solve(p, "optimal").plan, p)["max_error_g"]
+    carried = replay(p, FollowSettings(preview_s=1.0, deadline_s=1.0))
+    held = replay(p, FollowSettings(preview_s=1.0, deadline_s=1.0, preview_trend_g_per_s=0.0))
+    assert errors(carried.plan, p)["max_error_g"] <= 1.5 * offline
+    assert errors(held.plan, p)["max_error_g"] > 1.5 * offline
+
+
+def test_a_demand_is_brought_within_the_machines_ranges_and_top_g_by_its_share():
+    g = np.array([[12.0, 0.0, 1.0], [0.0, 0.0, 1.4], [0.0, -20.0, 30.0]])
+    inside = within_reach(g, M, 1.0)
+    assert inside[0, 0] == pytest.approx(M.axes[0].max_g) and inside[0, 2] == 1.0
+    np.testing.assert_array_equal(inside[1], g[1])
+    assert np.linalg.norm(inside[2]) == pytest.approx(M.max_g_magnitude)
+    np.testing.assert_allclose(within_reach(g, M, 0.98)[0, 0], 0.98 * M.axes[0].max_g)
+
+
+def test_tracking_within_the_ranges_differs_only_where_the_demand_leaves_them(short_problem):
+    """A plan of a demand inside every range: the two measures agree; one of 12 Gx (HTC-07's range
+    ends at 10 g): measured against the demand brought within the range, the error of a plan that
+    keeps it is the plan's own shortfall, 2 g less than against the demand."""
+    plan = solve(short_problem, "optimal").plan
+    e = errors(plan, short_problem)
+    assert e["max_error_in_range_g"] == e["max_error_g"] and e["rms_error_in_range_g"] == e["rms_error_g"]
+    t = np.array([0.0, 1.0, 12.0, 20.0])
+    g = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [12.0, 0.0, 1.0], [12.0, 0.0, 1.0]])
+    beyond = Problem("beyond", M, Demand(t, g))
+    plan = solve(beyond, "optimal").plan
+    e = errors(plan, beyond)
+    assert e["max_error_g"] > 2.0
+    assert e["max_error_in_range_g"] < e["max_error_g"] - 1.5
+
+
+def test_the_arm_is_kept_turning_the_way_it_turns_so_a_swing_is_no_way_out():
+    """From a steady 1.5 g, Gz previewed to rise at 0.5 g/s: a warm start in which the arm brakes
+    through zero and reverses (a swing: its tangential load stands in for the spin's) stays a
+    swing, 5 times the cost, when the horizon may reverse the arm; held to its sign, the solve
+    leaves it for the steady spin. The held sign is the arm's own, positive from rest."""
+    f = Follower(M, FollowSettings(preview_s=0.5))
+    hz, times = f.track, f.track.times
+    g = np.column_stack([np.zeros_like(times), np.zeros_like(times), 1.5 + 0.5 * np.minimum(times, 0.8)])
+    x0 = quasi_static(M, g[:1])[0]
+    guess = quasi_static(M, g[::2])
+    guess[:, 0] = x0[0] * np.cos(np.linspace(0.0, 0.9 * np.pi, hz.grid.n + 1))
+    guess[:, 1] = np.gradient(guess[:, 0], hz.h)
+    free = hz.solve(x0, g, guess, ONSET_FACTORS, max_iter=100)
+    f.x = x0
+    one_way = hz.solve(x0, g, guess, ONSET_FACTORS, at_end=f._one_way(), end_from=0, max_iter=100)
+    assert free.converged and one_way.converged
+    assert free.x[:, 0].min() < -1.0
+    assert one_way.x[:, 0].min() >= x0[0] - 1e-6
+    assert one_way.objective < 0.5 * free.objective
+    assert f._one_way() == (("arm.speed", 0.0, M.arm.max_speed),)
+    f.x = -x0
+    assert f._one_way() == (("arm.speed", -M.arm.max_speed, 0.0),)
+    f.x = np.zeros(8)
+    assert f._one_way()[0][1:] == (0.0, M.arm.max_speed)
