@@ -171,6 +171,10 @@ def test_the_follow_verb_writes_plan_columns_and_summary_keys(tmp_path, short_pr
     f = summary["follow"]
     assert f["rate_hz"] == 50 and f["stops"] == [{"t_s": 3.0, "why": "stop commanded at 3 s"}]
     assert f["time_to_rest_s"] > 0 and set(f["compute_ms"]) == {"p50", "p99", "max"}
+    errors = {"max_error_g", "rms_error_g", "max_error_in_range_g", "rms_error_in_range_g"}
+    assert set(f["tracking"]) == errors and errors <= set(f["live_baseline"])
+    assert f["tracking"]["max_error_in_range_g"] == f["tracking"]["max_error_g"]  # a demand inside every range
+    assert "within the machine's G ranges" not in run.stdout
 
 
 @pytest.mark.parametrize(("flag", "value", "rule"), [("--rate-hz", "0", "from 5 to 1000 Hz"),

@@ -133,3 +133,104 @@ def test_the_arm_is_kept_turning_the_way_it_turns_so_a_swing_is_no_way_out():
     assert f._one_way() == (("arm.speed", -M.arm.max_speed, 0.0),)
     f.x = np.zeros(8)
     assert f._one_way()[0][1:] == (0.0, M.arm.max_speed)
+
+
+def test_the_report_names_the_error_within_the_ranges_only_where_the_demand_leaves_them():
+    from htc_plan.follow.cli import _in_range
+
+    inside = {"max_error_g": 0.05, "max_error_in_range_g": 0.05}
+    beyond = {"max_error_g": 2.2, "max_error_in_range_g": 0.2}
+    assert _in_range(inside) == ""
+    assert _in_range(beyond) == " (within the machine's G ranges: largest 0.200 g)"
+
+
+def test_the_extremes_of_constant_jerk_steps_are_their_exact_peaks():
+    """extremes against the motion sampled 4,001 times a step (optimal.grid.dense, the exact
+    polynomials), on random steps: never inside the samples' range, never more than a sample's
+    spacing outside it."""
+    from htc_plan.follow.motion import Path, extremes
+    from htc_plan.optimal.grid import Grid, dense
+
+    rng = np.random.default_rng(26)
+    for k in range(300):
+        x, u = rng.normal(size=(1, 8)), rng.normal(size=(1, 3)) * 20
+        u[0, k % 3] = 0.0 if k % 4 == 0 else u[0, k % 3]  # a jerk of zero: a parabola or a line
+        h = rng.uniform(0.01, 0.06)
+        lo, hi = extremes(x, u, h)
+        joints = dense(Grid(0.0, h, 1), Path(x[0], u, h).nodes, u, np.linspace(0.0, h, 4001))
+        sampled = joints[:, [1, 3, 6]]  # ψ̇, φ, θ
+        assert np.all(lo[0] <= sampled.min(axis=0) + 1e-12) and np.all(hi[0] >= sampled.max(axis=0) - 1e-12)
+        np.testing.assert_allclose(lo[0], sampled.min(axis=0), atol=1e-8)
+        np.testing.assert_allclose(hi[0], sampled.max(axis=0), atol=1e-8)
+
+
+def test_a_step_whose_pitch_peaks_past_its_range_between_its_checked_points_is_refused():
+    """Pitch 2π − 8e-4 rad rising at 0.1125 rad/s and braking at 7.5 rad/s² (HTC-07's limit is 8):
+    at the start, midpoint and end of a 20 ms cycle it is inside HTC-07's ±2π, and every declared
+    row there holds; at its peak (15 ms in) it is 4.4e-5 rad past it. A milliradian lower it is
+    kept."""
+    from htc_plan.follow.motion import ranges_hold, step
+    from htc_plan.optimal.vectors import Reference
+
+    f = Follower(M, FollowSettings())
+    x = np.zeros(8)
+    x[0] = 1.104  # a steady 1.41 g spin
+    x[5:8] = [2 * np.pi - 8e-4, 0.1125, -7.5]
+    u, dt, g = np.zeros(3), f.settings.dt, np.array([0.0, 0.0, 1.41])
+    assert all(step(x, u, tau)[5] <= 2 * np.pi for tau in (0.0, dt / 2, dt))
+    assert step(x, u, 0.015)[5] > 2 * np.pi + 4e-5
+    x1 = step(x, u, dt)
+    rows = np.asarray(f.rows.values(x, u, x1, Reference.pack(start=g, mid=g, end=g), f.k_step), dtype=float).ravel()
+    assert np.all(rows >= f.lo) and np.all(rows <= f.hi)  # the sampled rows alone would take it
+    assert not ranges_hold(x, u, dt, M)
+    f.x = x
+    assert not f._step_keeps_limits(x1, u, g)
+    x[5] -= 1e-3
+    assert ranges_hold(x, u, dt, M)
+    f.x = x
+    assert f._step_keeps_limits(step(x, u, dt), u, g)
+
+
+def test_the_stops_row_check_refuses_a_peak_past_a_range_between_its_sub_steps():
+    """A stop's step of 0.4 s checked on its 8 sub-steps of 50 ms: pitch 2π − 5e-3 rad rising at
+    0.28125 rad/s and braking at 7.5 rad/s² peaks 37.5 ms in, 2.7e-4 rad past HTC-07's 2π, while
+    the start, midpoint and end of that sub-step are inside. Refused; a milliradian lower, kept."""
+    from htc_plan.follow.horizon import RowCheck
+    from htc_plan.follow.motion import Path, step
+
+    x = np.zeros(8)
+    x[0] = 1.104  # a steady 1.41 g spin
+    x[5:8] = [2 * np.pi - 5e-3, 0.28125, -7.5]
+    u = np.zeros((1, 3))
+    check = RowCheck(M, 0.4, 1)
+    assert all(step(x, u[0], tau)[5] <= 2 * np.pi for tau in (0.0, 0.025, 0.05))
+    assert step(x, u[0], 0.0375)[5] > 2 * np.pi + 2.5e-4
+    assert not check.holds(Path(x, u, 0.4))
+    x[5] -= 1e-3
+    assert check.holds(Path(x, u, 0.4))
+
+
+def test_a_warm_start_that_brakes_the_arm_toward_rest_under_a_held_command_is_left_for_steady_states():
+    """A held 1.41 g (steady arm speed 1.104 rad/s, paper section 6): the last solution braking
+    the arm at 1.2 rad/s² from 1.1 rad/s (through rest 0.92 s on and up again: a bounce) is left
+    for the command's steady states; one spinning the arm up from 0.5 rad/s, one easing down
+    from above the steady speed, and one slowing toward rest without speeding up again (a
+    command that falls to 1 g past the preview) are kept."""
+    from htc_plan.follow.motion import Path
+
+    f = Follower(M, FollowSettings())
+    g = np.tile([0.0, 0.0, 1.41], (len(f.track.times), 1))
+    steady = quasi_static(M, g[::2])
+    assert steady[0, 0] == pytest.approx(1.104, abs=1e-3)
+    n, h = f.track.grid.n, f.track.h
+
+    def warm(speed: float, acceleration: float) -> np.ndarray:
+        x0 = steady[0].copy()
+        x0[0:2] = speed, acceleration
+        f.plan = Path(x0, np.zeros((n + 5, 3)), h)
+        return f._guess(g)
+
+    np.testing.assert_array_equal(warm(1.1, -1.2), steady)
+    assert not np.array_equal(warm(0.5, 1.0), steady)
+    assert not np.array_equal(warm(2.0, -0.4), steady)  # 2.0 - 0.4 × 2 s = 1.2 rad/s at the end
+    assert not np.array_equal(warm(1.1, -0.5), steady)  # down to 0.1 rad/s at the horizon's end

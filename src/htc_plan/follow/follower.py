@@ -37,7 +37,7 @@ from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
 from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper, peak_g
-from .motion import REST, Path, at_rest, step
+from .motion import REST, Path, at_rest, ranges_hold, step
 
 FALLBACK_S = 0.5  # s of fall-backs in a row (the held stop followed all along) after which the follower stops
 BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
@@ -47,6 +47,7 @@ STOP_SHARE = 0.5  # and the stop's solve within this share (a stop not found by 
 REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
 COLD_ITERATIONS = 300  # the first stop's solve, from the start state with no earlier stop to start from
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
+DIP = 0.5  # a warm start that slows the arm below this share of the command's steady speed is a bounce
 SOONER_RISE_G = 0.05  # a sooner stop's |G| may rise this far above the held one's highest (g)
 
 
@@ -301,20 +302,30 @@ class Follower:
 
     def _guess(self, g: np.ndarray) -> np.ndarray:
         """The warm start at the horizon's nodes: the last solution one cycle on; where there is
-        none, or where the arm rests in it while the command asks it to spin (rest is a stationary
-        point of the tracking error: |G| is flat in the arm's speed there), the steady states of
-        the command (quasi-static)."""
+        none, where the arm rests in it while the command asks it to spin (rest is a stationary
+        point of the tracking error: |G| is flat in the arm's speed there), or where it bounces
+        (slows the arm to under DIP of the command's steady speed and speeds it up again: braked
+        toward rest, its tangential load standing in for the spin's, to turn back since it is
+        held to one way round), the steady states of the command (quasi-static)."""
         last = self.plan.guess(self.track.grid, self.settings.dt) if self.plan is not None else None
-        if last is not None and np.abs(last[:, 0]).max() > SPINNING:
-            return last
         steady = quasi_static(self.machine, g[::2])
-        return last if last is not None and np.abs(steady[:, 0]).max() <= SPINNING else steady
+        if last is None:
+            return steady
+        speed, wanted = np.abs(last[:, 0]), np.abs(steady[:, 0])
+        if speed.max() <= SPINNING:
+            return last if wanted.max() <= SPINNING else steady
+        low = 1 + int(np.argmin(speed[1:]))  # a bounce: slowed to its least, under DIP, then up again
+        bounce = (speed[low] < DIP * wanted[low]) & (wanted[low] > SPINNING) & (speed[low] < speed[0]) & (
+            speed[low:].max() > speed[low] + SPINNING)
+        return steady if bounce else last
 
     def _step_keeps_limits(self, x1: np.ndarray, u: np.ndarray, g: np.ndarray) -> bool:
-        """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end)."""
+        """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end),
+        and the arm's speed and the cabin's angle ranges all along it."""
         par = Reference.pack(start=g, mid=g, end=g)
         rows = np.asarray(self.rows.values(self.x, u, x1, par, self.k_step), dtype=float).ravel()
-        return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi))
+        return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi)) and ranges_hold(self.x, u, self.settings.dt,
+                                                                                          self.machine)
 
     def _along_held(self, status: str, start: float) -> Setpoint:
         """The next cycle of the held stop (and the stop from there is the rest of it); where a stop

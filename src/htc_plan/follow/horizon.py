@@ -33,7 +33,7 @@ from ..optimal.buffered import Buffered
 from ..optimal.declaration import Terms, bounds, data, declared, features
 from ..optimal.grid import Grid, dense, rollout
 from ..optimal.vectors import NPAR, Reference, State
-from .motion import REST, Path, at_rest
+from .motion import REST, Path, at_rest, ranges_hold
 
 ONSET_MARGIN = 0.95  # the tracking's and the stop's onset rows at this share of the onset limits
 ONSET_FACTORS = {f"{a}.onset": ONSET_MARGIN for a in AXES}
@@ -101,11 +101,13 @@ class RowCheck:
     """Every declared limit row (by name, the machine's own bounds, no margin) of motions of n
     intervals of h s, evaluated on SUBSTEPS sub-steps of each, at their start, midpoint and end:
     the onset rates, G ranges, arm speed, joint accelerations, angles and jerks (and the cabin's
-    motion where the machine limits it) of the exact polynomials, about 60 points a second;
-    factors: limits held lower by name (a stop's gentler onset)."""
+    motion where the machine limits it) of the exact polynomials, about 60 points a second, and
+    the arm's speed and the roll and pitch ranges at their exact peaks (motion.ranges_hold: a
+    peak between sampled points broke pitch's range by 3e-4 rad on push-pull-banks); factors:
+    limits held lower by name (a stop's gentler onset)."""
 
     def __init__(self, machine: Machine, h: float, n: int, factors: dict[str, float] | None = None) -> None:
-        self.sub = h / SUBSTEPS
+        self.sub, self.machine = h / SUBSTEPS, machine
         f = features(machine, Terms())
         k = data(machine, self.sub, Terms())
         self.fn = Buffered(declared(f).values, n * SUBSTEPS, [k], threads=1)
@@ -116,7 +118,8 @@ class RowCheck:
         u = np.repeat(path.u, SUBSTEPS, axis=0)
         x = rollout(path.x0, u, self.sub)
         rows = self.fn(x[:-1], u, x[1:], self.par)[0]
-        return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi))
+        return (bool(np.all(rows >= self.lo) and np.all(rows <= self.hi))
+                and ranges_hold(path.nodes[:-1], path.u, path.h, self.machine))
 
 
 class Stopper:

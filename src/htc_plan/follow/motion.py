@@ -31,6 +31,47 @@ def at_rest(x: np.ndarray, tol: float = REST) -> bool:
     return bool(np.all(np.abs(x) <= tol))
 
 
+def _clipped(tau: np.ndarray, h: float) -> np.ndarray:
+    """Times within a step [0, h] (s); a time outside it (or none, NaN) is taken as its start."""
+    return np.where(np.isfinite(tau) & (tau > 0.0) & (tau < h), tau, 0.0)
+
+
+def _roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The real roots of a τ² + b τ + c (NaN where there is none; both the one where a = 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        linear = np.where(b != 0.0, -c / b, np.nan)
+        disc = np.sqrt(np.where(b * b - 4 * a * c >= 0.0, b * b - 4 * a * c, np.nan))
+        flat = np.abs(a) < 1e-12
+        return np.where(flat, linear, (-b + disc) / (2 * a)), np.where(flat, linear, (-b - disc) / (2 * a))
+
+
+def extremes(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The least and greatest (n, 3) of the arm's speed ψ̇ (rad/s), roll φ and pitch θ (rad) over
+    each of n steps of h s from the states x (n, 8) under the jerks u (n, 3), exactly: the angle
+    of a constant-jerk step is a cubic, the speed a parabola, each at its ends or where its
+    derivative is zero within the step (where a check at sampled points can miss a peak)."""
+    x, u = np.atleast_2d(x), np.atleast_2d(u)
+    # each as value + rate τ + acc τ²/2 + jerk τ³/6: ψ̇ as (ψ̇, ψ̈, the arm's jerk, 0)
+    p = np.stack([x[:, 0], x[:, 2], x[:, 5]], axis=1)
+    v = np.stack([x[:, 1], x[:, 3], x[:, 6]], axis=1)
+    a = np.stack([u[:, 0], x[:, 4], x[:, 7]], axis=1)
+    j = np.stack([np.zeros(len(u)), u[:, 1], u[:, 2]], axis=1)
+    r1, r2 = _roots(0.5 * j, a, v)  # where the rate v + a τ + j τ²/2 is zero
+    taus = np.stack([np.zeros_like(p), np.full_like(p, h), _clipped(r1, h), _clipped(r2, h)], axis=-1)
+    values = p[..., None] + taus * (v[..., None] + taus * (a[..., None] / 2 + taus * j[..., None] / 6))
+    return values.min(axis=-1), values.max(axis=-1)
+
+
+def ranges_hold(x: np.ndarray, u: np.ndarray, h: float, m: Machine) -> bool:
+    """Whether the steps (extremes' x, u, h) keep machine m's arm speed and roll and pitch angle
+    ranges everywhere along them, not only at sampled points."""
+    lo, hi = extremes(x, u, h)
+    top = m.arm.max_speed if m.arm.max_speed is not None else np.inf
+    low = np.array([-top, *(j.min_angle if j.min_angle is not None else -np.inf for j in m.joints[1:])])
+    high = np.array([top, *(j.max_angle if j.max_angle is not None else np.inf for j in m.joints[1:])])
+    return bool(np.all(lo >= low) and np.all(hi <= high))
+
+
 @dataclass(frozen=True)
 class Path:
     """A motion from x0 under the jerks u (n, 3), each held h s, started offset s ago."""
