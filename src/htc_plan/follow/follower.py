@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model.inverse import arm_k
 from ..model.machine import Machine
 from ..model.plan import achieved_g
 from ..model.status import SolverStatus
@@ -308,16 +309,17 @@ class Follower:
         toward rest, its tangential load standing in for the spin's, to turn back since it is
         held to one way round), the steady states of the command (quasi-static)."""
         last = self.plan.guess(self.track.grid, self.settings.dt) if self.plan is not None else None
-        steady = quasi_static(self.machine, g[::2])
+        m = self.machine
         if last is None:
-            return steady
-        speed, wanted = np.abs(last[:, 0]), np.abs(steady[:, 0])
+            return quasi_static(m, g[::2])
+        speed = np.abs(last[:, 0])
+        wanted = arm_k(g[::2], m.arm_length_m, m.gravity_m_per_s2) ** 0.25  # the steady spin's (6.9, ψ̈ = 0)
         if speed.max() <= SPINNING:
-            return last if wanted.max() <= SPINNING else steady
+            return last if wanted.max() <= SPINNING else quasi_static(m, g[::2])
         low = 1 + int(np.argmin(speed[1:]))  # a bounce: slowed to its least, under DIP, then up again
         bounce = (speed[low] < DIP * wanted[low]) & (wanted[low] > SPINNING) & (speed[low] < speed[0]) & (
             speed[low:].max() > speed[low] + SPINNING)
-        return steady if bounce else last
+        return quasi_static(m, g[::2]) if bounce else last
 
     def _step_keeps_limits(self, x1: np.ndarray, u: np.ndarray, g: np.ndarray) -> bool:
         """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end),

@@ -8,7 +8,7 @@ limit or G depends on, but plan.csv has).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -31,18 +31,7 @@ def at_rest(x: np.ndarray, tol: float = REST) -> bool:
     return bool(np.all(np.abs(x) <= tol))
 
 
-def _clipped(tau: np.ndarray, h: float) -> np.ndarray:
-    """Times within a step [0, h] (s); a time outside it (or none, NaN) is taken as its start."""
-    return np.where(np.isfinite(tau) & (tau > 0.0) & (tau < h), tau, 0.0)
-
-
-def _roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The real roots of a τ² + b τ + c (NaN where there is none; both the one where a = 0)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        linear = np.where(b != 0.0, -c / b, np.nan)
-        disc = np.sqrt(np.where(b * b - 4 * a * c >= 0.0, b * b - 4 * a * c, np.nan))
-        flat = np.abs(a) < 1e-12
-        return np.where(flat, linear, (-b + disc) / (2 * a)), np.where(flat, linear, (-b - disc) / (2 * a))
+_SERIES = (np.array([0, 2, 5]), np.array([1, 3, 6]), np.array([8, 4, 7]), np.array([11, 9, 10]))
 
 
 def extremes(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -51,24 +40,37 @@ def extremes(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.nda
     of a constant-jerk step is a cubic, the speed a parabola, each at its ends or where its
     derivative is zero within the step (where a check at sampled points can miss a peak)."""
     x, u = np.atleast_2d(x), np.atleast_2d(u)
-    # each as value + rate τ + acc τ²/2 + jerk τ³/6: ψ̇ as (ψ̇, ψ̈, the arm's jerk, 0)
-    p = np.stack([x[:, 0], x[:, 2], x[:, 5]], axis=1)
-    v = np.stack([x[:, 1], x[:, 3], x[:, 6]], axis=1)
-    a = np.stack([u[:, 0], x[:, 4], x[:, 7]], axis=1)
-    j = np.stack([np.zeros(len(u)), u[:, 1], u[:, 2]], axis=1)
-    r1, r2 = _roots(0.5 * j, a, v)  # where the rate v + a τ + j τ²/2 is zero
-    taus = np.stack([np.zeros_like(p), np.full_like(p, h), _clipped(r1, h), _clipped(r2, h)], axis=-1)
+    # each as p + v τ + a τ²/2 + j τ³/6: ψ̇ as (ψ̇, ψ̈, the arm's jerk, 0)
+    xu = np.concatenate([x, u, np.zeros((len(x), 1))], axis=1)
+    p, v, a, j = (xu[:, i] for i in _SERIES)
+    # where the rate v + a τ + (j/2) τ² is zero: a line where j is 0, else a quadratic's roots
+    flat = np.abs(j) < 1e-12
+    disc = a * a - 2.0 * j * v
+    root = np.sqrt(np.maximum(disc, 0.0))
+    half_j = np.where(flat, 1.0, 0.5 * j)
+    line = -v / np.where(a != 0.0, a, 1.0)
+    roots = [np.where(flat, line, (-a + sign * root) / (2.0 * half_j)) for sign in (1.0, -1.0)]
+    real = np.where(flat, a != 0.0, disc >= 0.0)
+    taus = np.stack([np.zeros_like(p), np.full_like(p, h),
+                     *(np.where(real & (r > 0.0) & (r < h), r, 0.0) for r in roots)], axis=-1)
     values = p[..., None] + taus * (v[..., None] + taus * (a[..., None] / 2 + taus * j[..., None] / 6))
     return values.min(axis=-1), values.max(axis=-1)
+
+
+@lru_cache(maxsize=8)
+def _ranges(m: Machine) -> tuple[np.ndarray, np.ndarray]:
+    """Machine m's (low, high) of the arm's speed and the roll and pitch angles (±inf: none)."""
+    top = m.arm.max_speed if m.arm.max_speed is not None else np.inf
+    low = np.array([-top, *(j.min_angle if j.min_angle is not None else -np.inf for j in m.joints[1:])])
+    high = np.array([top, *(j.max_angle if j.max_angle is not None else np.inf for j in m.joints[1:])])
+    return low, high
 
 
 def ranges_hold(x: np.ndarray, u: np.ndarray, h: float, m: Machine) -> bool:
     """Whether the steps (extremes' x, u, h) keep machine m's arm speed and roll and pitch angle
     ranges everywhere along them, not only at sampled points."""
     lo, hi = extremes(x, u, h)
-    top = m.arm.max_speed if m.arm.max_speed is not None else np.inf
-    low = np.array([-top, *(j.min_angle if j.min_angle is not None else -np.inf for j in m.joints[1:])])
-    high = np.array([top, *(j.max_angle if j.max_angle is not None else np.inf for j in m.joints[1:])])
+    low, high = _ranges(m)
     return bool(np.all(lo >= low) and np.all(hi <= high))
 
 
