@@ -131,8 +131,13 @@ def test_the_arm_is_kept_turning_the_way_it_turns_so_a_swing_is_no_way_out():
     assert f._one_way() == (("arm.speed", 0.0, M.arm.max_speed),)
     f.x = -x0
     assert f._one_way() == (("arm.speed", -M.arm.max_speed, 0.0),)
-    f.x = np.zeros(8)
-    assert f._one_way()[0][1:] == (0.0, M.arm.max_speed)
+    for speed in (0.0, 0.01, -0.01):  # a hair either side of rest: the way it turned holds
+        f.x = np.zeros(8)
+        f.x[0] = speed
+        assert f._one_way() == (("arm.speed", -M.arm.max_speed, 0.0),)
+    f.x = x0
+    assert f._one_way() == (("arm.speed", 0.0, M.arm.max_speed),)
+    assert Follower(M, FollowSettings())._one_way() == (("arm.speed", 0.0, M.arm.max_speed),)  # from rest
 
 
 def test_the_report_names_the_error_within_the_ranges_only_where_the_demand_leaves_them():

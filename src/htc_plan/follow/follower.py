@@ -162,6 +162,7 @@ class Follower:
         self.stopper = Stopper(machine, onset_g_per_s=s.stop_onset_g_per_s or machine.stop_onset)
         self.x = np.zeros(8) if start is None else np.asarray(start, dtype=float).copy()
         self.psi, self.t = 0.0, t0
+        self._turn = -1.0 if self.x[0] < -SPINNING else 1.0  # the way the arm turns (_one_way)
         self.command, self.slope = np.array([0.0, 0.0, 1.0]), np.zeros(3)  # g, g/s
         self.last_command_t = t0
         self.counts = Counts()
@@ -276,13 +277,16 @@ class Follower:
         return self.command + self.slope * tau
 
     def _one_way(self) -> tuple[tuple[str, float, float], ...]:
-        """The tracking horizon's arm speed held to the sign it has now (positive from rest): |G|
-        is the same either way round, and an arm that reverses passes through 1 g; without it a
-        solve cut short at its time share could start a swing (the arm braked hard through
-        zero, its tangential load standing in for the spin's), as on suborbital-blue with 0.5 s
-        of preview, 1.47 against 0.022 g."""
+        """The tracking horizon's arm speed held to the way the arm turns (positive from rest; a
+        new way only once it turns faster than SPINNING: a speed a hair across zero, from a
+        step cut short, would flip it back and forth): |G| is the same either way round, and
+        an arm that reverses passes through 1 g; without it a solve cut short at its time share
+        could start a swing (the arm braked hard through zero, its tangential load standing in
+        for the spin's), as on suborbital-blue with 0.5 s of preview, 1.47 against 0.022 g."""
+        if abs(self.x[0]) > SPINNING:
+            self._turn = math.copysign(1.0, self.x[0])
         top = self.machine.arm.max_speed or math.inf
-        return (("arm.speed", -top, 0.0),) if self.x[0] < 0 else (("arm.speed", 0.0, top),)
+        return (("arm.speed", -top, 0.0),) if self._turn < 0 else (("arm.speed", 0.0, top),)
 
     def _carried(self, preview: np.ndarray) -> np.ndarray:
         """The command over the horizon's nodes and midpoints (2n+1, 3) from its preview there: as
