@@ -17,6 +17,7 @@ from htc_plan.optimal.warmstart import quasi_static
 from htc_plan.planning import solve
 
 M = default_machine()
+TOP = M.arm.max_speed * (1 - 1e-6)  # the arm's top speed as the declared bounds keep it (declaration.MARGIN)
 
 
 def ramp_preview(f: Follower, known_s: float, start_g: float, slope: float) -> np.ndarray:
@@ -128,16 +129,16 @@ def test_the_arm_is_kept_turning_the_way_it_turns_so_a_swing_is_no_way_out():
     assert free.x[:, 0].min() < -1.0
     assert one_way.x[:, 0].min() >= x0[0] - 1e-6
     assert one_way.objective < 0.5 * free.objective
-    assert f._one_way() == (("arm.speed", 0.0, M.arm.max_speed),)
+    assert f._one_way() == (("arm.speed", 0.0, TOP),)
     f.x = -x0
-    assert f._one_way() == (("arm.speed", -M.arm.max_speed, 0.0),)
+    assert f._one_way() == (("arm.speed", -TOP, 0.0),)
     for speed in (0.0, 0.01, -0.01):  # a hair either side of rest: the way it turned holds
         f.x = np.zeros(8)
         f.x[0] = speed
-        assert f._one_way() == (("arm.speed", -M.arm.max_speed, 0.0),)
+        assert f._one_way() == (("arm.speed", -TOP, 0.0),)
     f.x = x0
-    assert f._one_way() == (("arm.speed", 0.0, M.arm.max_speed),)
-    assert Follower(M, FollowSettings())._one_way() == (("arm.speed", 0.0, M.arm.max_speed),)  # from rest
+    assert f._one_way() == (("arm.speed", 0.0, TOP),)
+    assert Follower(M, FollowSettings())._one_way() == (("arm.speed", 0.0, TOP),)  # from rest
 
 
 def test_the_report_names_the_error_within_the_ranges_only_where_the_demand_leaves_them():
@@ -229,13 +230,37 @@ def test_a_warm_start_that_brakes_the_arm_toward_rest_under_a_held_command_is_le
     assert steady[0, 0] == pytest.approx(1.104, abs=1e-3)
     n, h = f.track.grid.n, f.track.h
 
-    def warm(speed: float, acceleration: float) -> np.ndarray:
+    def warm(speed: float, acceleration: float, jerk: float = 0.0) -> np.ndarray:
         x0 = steady[0].copy()
         x0[0:2] = speed, acceleration
-        f.plan = Path(x0, np.zeros((n + 5, 3)), h)
+        f.plan = Path(x0, np.tile([jerk, 0.0, 0.0], (n + 5, 1)), h)
         return f._guess(g)
 
     np.testing.assert_array_equal(warm(1.1, -1.2), steady)
+    np.testing.assert_array_equal(warm(1.1, -1.8, 2.4), steady)  # down to 0.43 rad/s and up again, never reversed
     assert not np.array_equal(warm(0.5, 1.0), steady)
     assert not np.array_equal(warm(2.0, -0.4), steady)  # 2.0 - 0.4 × 2 s = 1.2 rad/s at the end
     assert not np.array_equal(warm(1.1, -0.5), steady)  # down to 0.1 rad/s at the horizon's end
+
+
+def test_each_tracking_solve_holds_the_arm_one_way_round_and_its_steady_start_turns_that_way(monkeypatch):
+    """Follower.step hands its tracking solve the one-way bound from the first interval on; an arm
+    turning the negative way is warm-started from steady states turning that way too."""
+    from htc_plan.follow.horizon import Horizon
+
+    f = Follower(M, FollowSettings())
+    seen = []
+    solve = Horizon.solve
+
+    def spy(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        if self is f.track:
+            seen.append((kwargs.get("at_end"), kwargs.get("end_from")))
+        return solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(Horizon, "solve", spy)
+    f.step(0.0, (0.0, 0.0, 1.4))
+    assert seen == [((("arm.speed", 0.0, TOP),), 0)]
+    g = np.tile([0.0, 0.0, 1.41], (len(f.track.times), 1))
+    f.x = -quasi_static(M, g[:1])[0]
+    f._one_way()
+    assert np.all(f._steady(g)[:, 0] < -1.0)

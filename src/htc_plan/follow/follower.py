@@ -34,7 +34,7 @@ from ..model.machine import Machine
 from ..model.plan import achieved_g
 from ..model.status import SolverStatus
 from ..optimal.backends import Duals
-from ..optimal.declaration import Terms, bounds, data, declared, features
+from ..optimal.declaration import MARGIN, Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
 from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper, peak_g
@@ -235,9 +235,10 @@ class Follower:
         s, hz = self.settings, self.track
         g = within_reach(self._carried(preview) if preview is not None else self._extrapolated(),
                          self.machine)
+        one_way = self._one_way()
         guess = self._guess(g)
         try:
-            sol = hz.solve(self.x, g, guess, ONSET_FACTORS, at_end=self._one_way(), end_from=0,
+            sol = hz.solve(self.x, g, guess, ONSET_FACTORS, at_end=one_way, end_from=0,
                            deadline=self._cycle_start + TRACK_SHARE * s.deadline)
             plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
@@ -285,7 +286,7 @@ class Follower:
         for the spin's), as on suborbital-blue with 0.5 s of preview, 1.47 against 0.022 g."""
         if abs(self.x[0]) > SPINNING:
             self._turn = math.copysign(1.0, self.x[0])
-        top = self.machine.arm.max_speed or math.inf
+        top = (self.machine.arm.max_speed or math.inf) * MARGIN  # as the declared bound keeps it
         return (("arm.speed", -top, 0.0),) if self._turn < 0 else (("arm.speed", 0.0, top),)
 
     def _carried(self, preview: np.ndarray) -> np.ndarray:
@@ -297,7 +298,8 @@ class Follower:
         times, s = self.track.times, self.settings
         known = int(np.searchsorted(times, s.preview_s + 1e-9)) - 1
         g = np.asarray(preview, dtype=float).copy()
-        if known < 1:
+        if known < 1:  # nothing of its future known: held
+            g[1:] = g[0]
             return g
         slope = (g[known] - g[known - 1]) / (times[known] - times[known - 1])
         speed = float(np.linalg.norm(slope))
@@ -315,15 +317,21 @@ class Follower:
         last = self.plan.guess(self.track.grid, self.settings.dt) if self.plan is not None else None
         m = self.machine
         if last is None:
-            return quasi_static(m, g[::2])
+            return self._steady(g)
         speed = np.abs(last[:, 0])
         wanted = arm_k(g[::2], m.arm_length_m, m.gravity_m_per_s2) ** 0.25  # the steady spin's (6.9, ψ̈ = 0)
         if speed.max() <= SPINNING:
-            return last if wanted.max() <= SPINNING else quasi_static(m, g[::2])
+            return last if wanted.max() <= SPINNING else self._steady(g)
         low = 1 + int(np.argmin(speed[1:]))  # a bounce: slowed to its least, under DIP, then up again
         bounce = (speed[low] < DIP * wanted[low]) & (wanted[low] > SPINNING) & (speed[low] < speed[0]) & (
             speed[low:].max() > speed[low] + SPINNING)
-        return quasi_static(m, g[::2]) if bounce else last
+        return self._steady(g) if bounce else last
+
+    def _steady(self, g: np.ndarray) -> np.ndarray:
+        """The command's steady states at the horizon's nodes, the arm turning the way it turns."""
+        steady = quasi_static(self.machine, g[::2])
+        steady[:, 0] *= self._turn
+        return steady
 
     def _step_keeps_limits(self, x1: np.ndarray, u: np.ndarray, g: np.ndarray) -> bool:
         """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end),

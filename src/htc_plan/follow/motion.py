@@ -15,7 +15,7 @@ import numpy as np
 from ..model.machine import Machine
 from ..model.plan import Plan, make_plan
 from ..model.problem import Method
-from ..optimal.declaration import integrate
+from ..optimal.declaration import integrate, limits
 from ..optimal.grid import Grid, dense, rollout
 
 REST = 1e-3  # at rest: every rate (rad/s) and acceleration (rad/s²) and roll and pitch (rad) within this
@@ -59,11 +59,11 @@ def extremes(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.nda
 
 @lru_cache(maxsize=8)
 def _ranges(m: Machine) -> tuple[np.ndarray, np.ndarray]:
-    """Machine m's (low, high) of the arm's speed and the roll and pitch angles (±inf: none)."""
-    top = m.arm.max_speed if m.arm.max_speed is not None else np.inf
-    low = np.array([-top, *(j.min_angle if j.min_angle is not None else -np.inf for j in m.joints[1:])])
-    high = np.array([top, *(j.max_angle if j.max_angle is not None else np.inf for j in m.joints[1:])])
-    return low, high
+    """Machine m's (low, high) of the arm's speed and the roll and pitch angles (±inf: none), the
+    declared limits' own."""
+    own = limits(m)
+    low, high = zip(*(own[name] for name in ("arm.speed", "roll.angle", "pitch.angle")), strict=True)
+    return np.array(low), np.array(high)
 
 
 def ranges_hold(x: np.ndarray, u: np.ndarray, h: float, m: Machine) -> bool:
