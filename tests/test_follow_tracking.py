@@ -264,3 +264,26 @@ def test_each_tracking_solve_holds_the_arm_one_way_round_and_its_steady_start_tu
     f.x = -quasi_static(M, g[:1])[0]
     f._one_way()
     assert np.all(f._steady(g)[:, 0] < -1.0)
+
+
+def test_a_follower_makes_its_first_tracking_solve_before_its_first_cycle(monkeypatch):
+    """The first solve of a horizon in a process builds what later ones reuse; cut short at the
+    first cycle's time share it kicked soyuz-ballistic-reentry's start at rest by 0.0047 g
+    (against 0.0021 g over the rest of the replay). The follower makes one tracking solve from
+    its start state while it is made, held one way round as every later one."""
+    from htc_plan.follow.horizon import Horizon
+
+    seen = []
+    solve = Horizon.solve
+
+    def spy(self, x0, g, guess, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        seen.append((self.n, np.array(x0), kwargs.get("at_end"), kwargs.get("end_from")))
+        return solve(self, x0, g, guess, *args, **kwargs)
+
+    monkeypatch.setattr(Horizon, "solve", spy)
+    f = Follower(M, FollowSettings(preview_s=1.0))
+    tracking = [s for s in seen if s[0] == f.track.n]
+    assert len(tracking) == 1
+    n, x0, at_end, end_from = tracking[0]
+    np.testing.assert_array_equal(x0, f.x)
+    assert at_end == (("arm.speed", 0.0, TOP),) and end_from == 0

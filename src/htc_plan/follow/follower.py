@@ -188,6 +188,11 @@ class Follower:
         self._stop_peak: float | None = None  # in a stop: the held stop's highest |G| when the stop began (g)
         # (cycle start s, the arm's angle then rad, the motion over the cycle from its offset)
         self.trace: list[tuple[float, float, Path]] = []
+        # one tracking solve before the first cycle, its answer unused: a process's first solve
+        # of a horizon builds what later ones reuse, and cut short at the first cycle's time
+        # share it kicked soyuz-ballistic-reentry's start at rest by 0.0047 g
+        g = within_reach(self._extrapolated(), machine)
+        self.track.solve(self.x, g, self._guess(g), ONSET_FACTORS, at_end=self._one_way(), end_from=0)
 
     def stop(self, why: str = "stop commanded") -> None:
         """Follow the held stop to rest from the next cycle on."""
