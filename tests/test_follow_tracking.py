@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from htc_plan.follow import Follower, FollowSettings
-from htc_plan.follow.follower import within_reach
-from htc_plan.follow.horizon import ONSET_FACTORS
+from htc_plan.follow.horizon import ONSET_FACTORS, within_reach
 from htc_plan.follow.replay import errors, replay
 from htc_plan.model.demand import Demand
 from htc_plan.model.machine import default_machine

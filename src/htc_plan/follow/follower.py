@@ -37,7 +37,7 @@ from ..optimal.backends import Duals
 from ..optimal.declaration import MARGIN, Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
-from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper, peak_g
+from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper, peak_g, within_reach
 from .motion import REST, Path, at_rest, ranges_hold, step
 
 FALLBACK_S = 0.5  # s of fall-backs in a row (the held stop followed all along) after which the follower stops
@@ -45,23 +45,10 @@ BEYOND_PREVIEW_S = 2.0  # the tracking horizon's reach past the preview (s)
 TRACK_INTERVALS = 60  # at most this many intervals in a previewed tracking horizon (its default step)
 TRACK_SHARE = 0.1  # the tracking solve ends within this share of the deadline (the cycle), converged or not
 STOP_SHARE = 0.5  # and the stop's solve within this share (a stop not found by then: a fall-back)
-REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
 COLD_ITERATIONS = 300  # the first stop's solve, from the start state with no earlier stop to start from
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 DIP = 0.5  # a warm start that slows the arm below this share of the command's steady speed is a bounce
 SOONER_RISE_G = 0.05  # a sooner stop's |G| may rise this far above the held one's highest (g)
-
-
-def within_reach(g: np.ndarray, m: Machine, share: float = REACH) -> np.ndarray:
-    """G demanded (k, 3) brought within share of each of machine m's G ranges and of the arm's top
-    |G|: a demand the machine cannot give is tracked as the nearest it can (a horizon asked for
-    more starts infeasible, and its first iterations' steps break the limits it cannot meet)."""
-    low = np.array([a.min_g for a in m.axes]) * share
-    high = np.array([a.max_g for a in m.axes]) * share
-    g = np.clip(g, low, high)
-    mag = np.linalg.norm(g, axis=1, keepdims=True)
-    top = m.max_g_magnitude * share if m.arm.max_speed else np.inf
-    return np.where(mag > top, g * top / np.maximum(mag, 1e-12), g)
 
 
 @dataclass(frozen=True)

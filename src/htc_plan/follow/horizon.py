@@ -50,6 +50,21 @@ def references(g: np.ndarray) -> np.ndarray:
     return Reference.stack(start=g[:-1:2], mid=g[1::2], end=g[2::2])
 
 
+REACH = 0.98  # a demand is tracked within this share of each G range and of the top |G|
+
+
+def within_reach(g: np.ndarray, m: Machine, share: float = REACH) -> np.ndarray:
+    """G demanded (k, 3) brought within share of each of machine m's G ranges and of the arm's top
+    |G|: a demand the machine cannot give is tracked as the nearest it can (a horizon asked for
+    more starts infeasible, and its first iterations' steps break the limits it cannot meet)."""
+    low = np.array([a.min_g for a in m.axes]) * share
+    high = np.array([a.max_g for a in m.axes]) * share
+    g = np.clip(g, low, high)
+    mag = np.linalg.norm(g, axis=1, keepdims=True)
+    top = m.max_g_magnitude * share if m.arm.max_speed else np.inf
+    return np.where(mag > top, g * top / np.maximum(mag, 1e-12), g)
+
+
 @dataclass
 class Horizon:
     """The declared problem on Grid(0, h, n) for machine m, by the banded method (max_iter each solve)."""

@@ -15,7 +15,8 @@ import numpy as np
 from ..model.plan import Plan, achieved_g, make_plan
 from ..model.problem import Method, Problem
 from ..optimal.warmstart import initial_state
-from .follower import Follower, FollowSettings, within_reach
+from .follower import Follower, FollowSettings
+from .horizon import within_reach
 
 AFTER_S = 30.0  # the longest a stop after the demand's end is followed for
 
@@ -23,7 +24,7 @@ AFTER_S = 30.0  # the longest a stop after the demand's end is followed for
 def errors(plan: Plan, problem: Problem) -> dict[str, float]:
     """The largest and RMS |G − demand| (g) of plan over the demand's own time, and the same
     against the demand clipped to the machine's G ranges and scaled to its top |G|
-    (follower.within_reach; the two differ only where the demand leaves them)."""
+    (horizon.within_reach; the two differ only where the demand leaves them)."""
     inside = plan.t <= float(problem.demand.t[-1]) + 1e-9
     out: dict[str, float] = {}
     for suffix, ref in (("", plan.g_ref), ("_in_range", within_reach(plan.g_ref, problem.machine, 1.0))):
