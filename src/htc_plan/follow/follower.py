@@ -33,7 +33,7 @@ from ..model.inverse import arm_k
 from ..model.machine import Machine
 from ..model.plan import achieved_g
 from ..model.status import SolverStatus
-from ..optimal.backends import Duals
+from ..optimal.backends import Duals, Solution
 from ..optimal.declaration import MARGIN, Terms, bounds, data, declared, features
 from ..optimal.vectors import Reference
 from ..optimal.warmstart import quasi_static
@@ -178,8 +178,7 @@ class Follower:
         # one tracking solve before the first cycle, its answer unused: a process's first solve
         # of a horizon builds what later ones reuse, and cut short at the first cycle's time
         # share it kicked soyuz-ballistic-reentry's start at rest by 0.0047 g
-        g = within_reach(self._extrapolated(), machine)
-        self.track.solve(self.x, g, self._guess(g), ONSET_FACTORS, at_end=self._one_way(), end_from=0)
+        self._tracking_solve(within_reach(self._extrapolated(), machine))
 
     def stop(self, why: str = "stop commanded") -> None:
         """Follow the held stop to rest from the next cycle on."""
@@ -227,11 +226,8 @@ class Follower:
         s, hz = self.settings, self.track
         g = within_reach(self._carried(preview) if preview is not None else self._extrapolated(),
                          self.machine)
-        one_way = self._one_way()
-        guess = self._guess(g)
         try:
-            sol = hz.solve(self.x, g, guess, ONSET_FACTORS, at_end=one_way, end_from=0,
-                           deadline=self._cycle_start + TRACK_SHARE * s.deadline)
+            sol = self._tracking_solve(g, self._cycle_start + TRACK_SHARE * s.deadline)
             plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
             plan = None
@@ -268,6 +264,13 @@ class Follower:
         is known: moving on at its last rate of change for extrapolate_s, then held."""
         tau = np.minimum(self.track.times, self.settings.extrapolate_s)[:, None]
         return self.command + self.slope * tau
+
+    def _tracking_solve(self, g: np.ndarray, deadline: float = math.inf) -> Solution:
+        """The tracking horizon solved from the current state for G demanded g at its times, held
+        one way round (the way settled before the warm start, which turns the arm that way)."""
+        at_end = self._one_way()
+        return self.track.solve(self.x, g, self._guess(g), ONSET_FACTORS, at_end=at_end, end_from=0,
+                                deadline=deadline)
 
     def _one_way(self) -> tuple[tuple[str, float, float], ...]:
         """The tracking horizon's arm speed held to the way the arm turns (positive from rest; a
