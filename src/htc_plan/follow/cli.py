@@ -24,8 +24,8 @@ from ..model.problem import Problem
 from ..model.settings import Setting
 
 if TYPE_CHECKING:
-    from .follower import FollowSettings
     from .replay import Replay
+    from .settings import FollowSettings
 
 OPTIONS = (  # each checked as a problem file's settings are (model.settings.Setting)
     Setting("rate_hz", "number", "Hz", "control cycles per second", low=5.0, high=1000.0, flag="--rate-hz"),
@@ -43,8 +43,8 @@ def cmd_follow(args: argparse.Namespace, print_: Callable[[str], None], check_ou
     and write (check_out and write: the command's own check of --out and writer of plan.csv and
     summary.json)."""
     from ..planning import judged
-    from .follower import FollowSettings
     from .replay import report
+    from .settings import FollowSettings
 
     if (args.file is None) == (args.udp is None):
         raise ProblemError("command line", "FILE", args.file or "", "give a problem FILE to replay or --udp "

@@ -15,8 +15,9 @@ import numpy as np
 from ..model.plan import Plan, achieved_g, make_plan
 from ..model.problem import Method, Problem
 from ..optimal.warmstart import initial_state
-from .follower import Follower, FollowSettings
+from .follower import Follower
 from .horizon import within_reach
+from .settings import FollowSettings
 
 AFTER_S = 30.0  # the longest a stop after the demand's end is followed for
 

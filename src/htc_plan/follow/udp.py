@@ -31,7 +31,8 @@ import numpy as np
 
 from ..model.errors import ProblemError
 from ..model.machine import Machine
-from .follower import Follower, FollowSettings
+from .follower import Follower
+from .settings import FollowSettings
 
 COMMAND = struct.Struct("<4sHHId3d")
 SETPOINT = struct.Struct("<4sHHId9d3d")
