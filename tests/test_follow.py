@@ -99,6 +99,83 @@ def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_pro
     accelerations_continuous(plan)
 
 
+def test_a_lone_fall_back_plays_the_last_solutions_next_cycle_and_a_second_the_stop(short_problem):
+    """What a tracking cycle holds is the solution's next cycle and the stop after it (a Chain):
+    a cycle that fails plays that next cycle (the jerks the solution had for it), and one that
+    fails again the stop; then tracking goes on, every limit kept."""
+    from htc_plan.follow.motion import Chain, Path, step
+
+    f = Follower(M, FollowSettings(deadline_s=1.0), short_problem_start(short_problem))
+    demand = short_problem.demand
+    while f.t < 1.5:  # into the ramp from 1.4 g
+        assert f.step(f.t, demand.sample(np.array([f.t]))[0]).status == "tracking"
+    held, plan, x = f.held, f.plan, f.x.copy()
+    assert isinstance(held, Chain) and np.array_equal(held.x0, x)
+    next_jerks = plan.at(0.0)[1]
+    np.testing.assert_array_equal(held.first.u[0], next_jerks)
+    f.fail_next = "injected"
+    sp = f.step(f.t, demand.sample(np.array([f.t]))[0])
+    assert sp.status == "fallback"
+    np.testing.assert_allclose(f.x, step(x, next_jerks, f.settings.dt), atol=1e-12)
+    np.testing.assert_allclose(sp.jerks, held.then.at(0.0)[1])  # in force from here: the stop's
+    stop = f.held
+    assert isinstance(stop, Path) and stop.offset == 0.0 and np.array_equal(stop.x0, held.then.x0)
+    np.testing.assert_array_equal(stop.u, held.then.u)
+    f.fail_next = "injected"
+    assert f.step(f.t, demand.sample(np.array([f.t]))[0]).status == "fallback"
+    np.testing.assert_allclose(f.x, stop.at(f.settings.dt)[0], atol=1e-12)  # the stop's first cycle
+    while f.t < 4.0:
+        assert f.step(f.t, demand.sample(np.array([f.t]))[0]).status == "tracking"
+    plan = trace_plan(f, demand)
+    judged_clean(plan)
+    accelerations_continuous(plan)
+
+
+def test_a_chain_reads_as_its_two_parts_one_after_the_other():
+    """motion.Chain: states, jerks and the arm's turn of its first part, then of the second from
+    where the first ends; one cycle on it is the second part."""
+    from htc_plan.follow.motion import Chain, Path, step
+
+    x = np.array([1.2, 0.3, 0.1, 0.0, 0.0, 0.2, 0.0, 0.0])
+    dt, u1 = 0.02, np.array([0.5, -1.0, 2.0])
+    first = Path(x, u1[None, :], dt)
+    x2 = step(x, u1, dt)
+    then = Path(x2, np.array([[-1.0, 0.5, 0.0], [0.3, 0.0, -0.4]]), 0.2)
+    c = Chain(first, then)
+    assert c.duration_s == pytest.approx(0.42) and np.array_equal(c.x0, x)
+    for tau in (0.0, 0.01):
+        np.testing.assert_allclose(c.at(tau)[0], step(x, u1, tau))
+        np.testing.assert_array_equal(c.at(tau)[1], u1)
+    for tau in (0.02, 0.1, 0.3, 0.42):
+        np.testing.assert_allclose(c.at(tau)[0], then.at(tau - dt)[0])
+    assert c.arm_turn(0.01) == pytest.approx(first.arm_turn(0.01))
+    assert c.arm_turn(0.3) == pytest.approx(first.arm_turn(dt) + then.arm_turn(0.28))
+    assert isinstance(c.later(dt), Path) and c.later(dt).offset == 0.0
+    np.testing.assert_allclose(c.later(0.01).at(0.0)[0], step(x, u1, 0.01))
+    assert c.rests_from() == pytest.approx(dt + then.rests_from())
+    plan = c.plan(M, 200.0)
+    assert plan.t[-1] == pytest.approx(0.42)
+    np.testing.assert_allclose(plan.joints[-1, 1:], c.at(0.42)[0])
+
+
+def test_lone_fall_backs_cost_the_tracking_little(short_problem):
+    """Every 7th cycle failed: each plays the last solution's next cycle, so the largest G error
+    over the demand stays within 0.02 g of the same replay without failures (playing the held
+    stop's next cycle instead, as before the Chain, braked the arm each time)."""
+    demand = short_problem.demand
+
+    def largest_error(fail: bool) -> float:
+        f = Follower(M, FollowSettings(deadline_s=1.0), short_problem_start(short_problem))
+        for i in range(int(5.5 * f.settings.rate_hz)):
+            if fail and i % 7 == 3:
+                f.fail_next = "injected"
+            f.step(f.t, demand.sample(np.array([f.t]))[0])
+        plan = trace_plan(f, demand)
+        return float(np.linalg.norm(plan.g - plan.g_ref, axis=1).max())
+
+    assert largest_error(True) <= largest_error(False) + 0.02
+
+
 def test_a_follower_that_keeps_failing_stops(short_problem, monkeypatch):
     """Every cycle's answer comes late (each cycle made 60 ms longer, its deadline 50 ms): each is
     a fall-back counted late, and after FALLBACK_S (0.5 s) of them, 25 at 50 Hz, the stop."""

@@ -188,12 +188,10 @@ def test_a_step_whose_pitch_peaks_past_its_range_between_its_checked_points_is_r
     rows = np.asarray(f.rows.values(x, u, x1, Reference.pack(start=g, mid=g, end=g), f.k_step), dtype=float).ravel()
     assert np.all(rows >= f.lo) and np.all(rows <= f.hi)  # the sampled rows alone would take it
     assert not ranges_hold(x, u, dt, M)
-    f.x = x
-    assert not f._step_keeps_limits(x1, u, g)
+    assert not f._step_keeps_limits(x, x1, u)
     x[5] -= 1e-3
     assert ranges_hold(x, u, dt, M)
-    f.x = x
-    assert f._step_keeps_limits(step(x, u, dt), u, g)
+    assert f._step_keeps_limits(x, step(x, u, dt), u)
 
 
 def test_the_stops_row_check_refuses_a_peak_past_a_range_between_its_sub_steps():
@@ -286,3 +284,38 @@ def test_a_follower_makes_its_first_tracking_solve_before_its_first_cycle(monkey
     n, x0, at_end, end_from = tracking[0]
     np.testing.assert_array_equal(x0, f.x)
     assert at_end == (("arm.speed", 0.0, TOP),) and end_from == 0
+
+
+def test_at_rest_a_command_that_rest_meets_is_met_by_staying_and_one_it_does_not_is_followed():
+    """At rest under 1 g (with 1 s of it previewed) the follower stays exactly at rest: a solve
+    from rest, cut short, kicked soyuz-ballistic-reentry's 5 s at rest by up to 0.05 g. A command
+    more than HOLD_G (1e-3 g) away from rest's is followed from the next cycle."""
+    from htc_plan.follow.follower import HOLD_G
+
+    f = Follower(M, FollowSettings(preview_s=1.0))
+    rest = np.tile([0.0, 0.0, 1.0], (len(f.track.times), 1))
+    for _ in range(50):
+        sp = f.step(f.t, rest[0], rest)
+        assert sp.status == "tracking" and not np.any(sp.joints) and sp.g == (0.0, 0.0, 1.0)
+    near = rest + [HOLD_G / 2, 0.0, 0.0]
+    assert not np.any(f.step(f.t, near[0], near).joints)
+    away = rest + [2 * HOLD_G, 0.0, 0.0]
+    sp = f.step(f.t, away[0], away)
+    assert sp.status == "tracking" and np.any(sp.joints)
+
+
+def test_a_spin_up_from_rest_seen_in_the_preview_does_not_kick():
+    """3 s at rest under 1 g, then Gx rising at 0.1333 g/s (soyuz-ballistic-reentry's onset), with
+    1 s of preview: the largest G error over the first 6 s stays under 0.005 g (measured 0.0016).
+    Solves while the arm is slower than 0.5 rad/s start on a lower barrier parameter (SLOW_MU0),
+    and the first from rest gets START_SHARE of the cycle; without the first the first cycles out
+    of rest kicked by 0.005 g, without either by 0.029 g, without the second 0.0031 (soyuz's
+    offline optimum's largest error is 0.0016 g)."""
+    t = np.array([0.0, 3.0, 9.0])
+    g = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.8, 0.0, 1.0]])
+    p = Problem("spin-up", M, Demand(t, g))
+    r = replay(p, FollowSettings(preview_s=1.0))
+    early = r.plan.t <= 6.0
+    err = np.linalg.norm(r.plan.g - r.plan.g_ref, axis=1)[early]
+    assert err.max() < 0.005
+    assert r.follower.counts.fallbacks == 0

@@ -8,13 +8,15 @@ verified stop to rest always held from the state it commands.
 
 Each cycle it solves the tracking horizon (`horizon.Horizon`: the command extrapolated and held,
 or its preview with its trend carried on past its end, within the machine's reach) from the
-current state, takes one cycle of its
-first jerks (or, where that step breaks a limit row, the last cycle's solution's next step),
-checks that step's limit rows, and plans and checks the stop from the state the step ends in
-(`horizon.Stopper`). Only then is the step commanded and that stop held. Where the solve fails,
-the steps break a limit, no stop is found or the cycle takes longer than its deadline, the
-follower plays the next cycle of the stop it holds (checked already, and from a point on it the
-rest of it is a stop again): a fall-back.
+current state (at rest, a command that rest meets is met by staying: _stays), takes one cycle of
+its first jerks (or, where that step breaks a limit row, the last cycle's solution's next step),
+checks that step's limit rows and those of the solution's next cycle after it, and plans and
+checks the stop from where that next cycle ends (`horizon.Stopper`; from the step's end where
+the next cycle breaks a limit row). Only then is the step commanded and the next cycle and the
+stop after it held (a `motion.Chain`). Where the solve fails, the steps break a limit, no stop
+is found or the cycle takes longer than its deadline, the follower plays the next cycle of what
+it holds (checked already; first the last solution's next cycle, then the stop; from every
+point on it the rest of it is a stop): a fall-back.
 After FALLBACK_S s of fall-backs in a row, on stop(), and when no command has come for
 watchdog_s, it follows the stop it holds to rest, solving once a cycle for a stop that rests
 sooner (_sooner) and holding that one where it is found and checked. Every switch is between
@@ -35,19 +37,26 @@ from ..model.plan import achieved_g
 from ..model.status import SolverStatus
 from ..optimal.backends import Duals, Solution
 from ..optimal.declaration import MARGIN, Terms, bounds, data, declared, features
-from ..optimal.vectors import Reference
+from ..optimal.vectors import NPAR
 from ..optimal.warmstart import quasi_static
 from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper, peak_g, within_reach
-from .motion import REST, Path, at_rest, ranges_hold, step
+from .motion import REST, Chain, Path, at_rest, ranges_hold, step
 from .settings import FollowSettings
 
 FALLBACK_S = 0.5  # s of fall-backs in a row (the held stop followed all along) after which the follower stops
 TRACK_SHARE = 0.1  # the tracking solve ends within this share of the deadline (the cycle), converged or not
+# an arm slower than SLOW rad/s, |G| nearly flat in its speed: the tracking solve's start is centred
+# on the barrier parameter SLOW_MU0, not ipm's 1e-3, whose push alone moved the arm there (cut short,
+# it kicked soyuz-ballistic-reentry's spin-up from rest by 0.013 g; the offline optimum's largest
+# error is 0.0016 g)
+SLOW, SLOW_MU0 = 0.5, 1e-4
+START_SHARE = 0.3  # and from rest, its warm start the command's steady states (far from its optimum)
 STOP_SHARE = 0.5  # and the stop's solve within this share (a stop not found by then: a fall-back)
 COLD_ITERATIONS = 300  # the first stop's solve, from the start state with no earlier stop to start from
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 DIP = 0.5  # a warm start that slows the arm below this share of the command's steady speed is a bounce
 SOONER_RISE_G = 0.05  # a sooner stop's |G| may rise this far above the held one's highest (g)
+HOLD_G = 1e-3  # at rest, a command within this of rest's G over the whole horizon is met by staying (g)
 
 
 @dataclass(frozen=True)
@@ -98,10 +107,11 @@ class Follower:
         f = features(machine, Terms())
         self.k_step, self.rows = data(machine, s.dt, Terms()), declared(f)
         self.lo, self.hi = bounds(self.k_step, margin=1.0, f=f)
+        self._par = np.zeros(NPAR)  # the demand at a step's start, midpoint and end: no limit row reads it
         held, sol = self.stopper.plan(self.x, max_iter=COLD_ITERATIONS)
         if held is None:
             raise ValueError(f"no stop to rest from the start state (the stop's solve: {sol.status})")
-        self.held: Path = held
+        self.held: Path | Chain = held  # the stop held from the state commanded (Chain: after one more cycle)
         self.fail_next: str | None = None  # a failure to inject in the next cycle (tests)
         self._consecutive = 0  # fall-backs in a row
         self.max_fallbacks = max(1, round(FALLBACK_S * s.rate_hz))  # that many in a row: the stop
@@ -121,7 +131,8 @@ class Follower:
         self._tracking_solve(within_reach(self._extrapolated(), machine))
 
     def stop(self, why: str = "stop commanded") -> None:
-        """Follow the held stop to rest from the next cycle on."""
+        """Follow what is held to rest from the next cycle on (after a tracking cycle: the last
+        solution's next cycle, then the stop from there)."""
         if not self.stopping:
             self.stopping = True
             self.counts.stops.append((self.t, why))
@@ -158,7 +169,9 @@ class Follower:
         self._consecutive += 1
         if self._consecutive >= self.max_fallbacks:
             self.stop(f"{self.max_fallbacks} fall-backs in a row ({reason})")
-        self.plan = None
+        # after the last solution's next cycle (the held Chain's first part), the rest of that
+        # solution is from where it leads still
+        self.plan = self.plan.later(s.dt) if isinstance(self.held, Chain) and self.plan is not None else None
         return self._along_held("fallback", start)
 
     def _try(self, preview: np.ndarray | None) -> str | None:
@@ -166,8 +179,12 @@ class Follower:
         s, hz = self.settings, self.track
         g = within_reach(self._carried(preview) if preview is not None else self._extrapolated(),
                          self.machine)
+        if self._stays(g):  # the held stop is one from here still
+            self._next, self._jerks, self._stop_warm = (self.x.copy(), self.held, None), np.zeros(3), None
+            return None
         try:
-            sol = self._tracking_solve(g, self._cycle_start + TRACK_SHARE * s.deadline)
+            share = START_SHARE if not np.any(self.x) else TRACK_SHARE
+            sol = self._tracking_solve(g, self._cycle_start + share * s.deadline)
             plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
             plan = None
@@ -179,25 +196,41 @@ class Follower:
         for plan in candidates:
             u = plan.at(0.0)[1]
             x1 = step(self.x, u, s.dt)
-            if self._step_keeps_limits(x1, u, g[0]):
+            if self._step_keeps_limits(self.x, x1, u):
                 break
         else:
             return "step breaks a limit"
+        # the held stop starts one cycle further on, after the next cycle of the same solution
+        # where that keeps the limits too: a cycle that falls back plays that cycle, and only one
+        # that falls back again starts the stop (a lone fall-back, a late cycle, had braked the
+        # arm: 0.15-0.22 g of error on gor-9g, suborbital-blue and burton-sacm-65deg)
+        u2 = plan.at(s.dt)[1]
+        x2 = step(x1, u2, s.dt)
+        lead = Path(x1, u2[None, :], s.dt) if self._step_keeps_limits(x1, x2, u2) else None
+        x_stop = x2 if lead is not None else x1
         warm = self._stop_warm if self._stop_warm is not None else self.held
         budget = RETRY_ITERATIONS if self._last_reason == "no stop" else None
-        stop, stop_sol = self.stopper.plan(x1, warm.later(s.dt), budget,
+        stop, stop_sol = self.stopper.plan(x_stop, warm.later(s.dt), budget,
                                            deadline=self._cycle_start + STOP_SHARE * s.deadline, duals=self._stop_duals)
         # the next stop starts from this one's point, found or not: a stop that needs more
         # iterations than a cycle's gets them over the cycles that follow
         finite = np.all(np.isfinite(stop_sol.u))
-        self._stop_warm = stop if stop is not None else Path(x1, stop_sol.u, self.stopper.horizon.h) if finite else None
+        self._stop_warm = stop if stop is not None else Path(x_stop, stop_sol.u, self.stopper.horizon.h) if finite \
+            else None
         # the multipliers too, from a stop found: the next cycle's stop is nearly the same problem
         # (2 against 5 iterations at the median on random streams); after one not found, afresh
         self._stop_duals = stop_sol.duals if stop is not None else None
         if stop is None:
             return "no stop"
-        self._next, self._jerks = (x1, stop, plan.later(s.dt)), u
+        self._next, self._jerks = (x1, stop if lead is None else Chain(lead, stop), plan.later(s.dt)), u
         return None
+
+    def _stays(self, g: np.ndarray) -> bool:
+        """Whether the follower, at rest, stays there: G demanded g over the horizon is within HOLD_G
+        of rest's (0, 0, 1). Rest then tracks it within HOLD_G, while a solve from rest, its |G| flat
+        in the arm's speed there, cut short at its time share, gave jerks that depended on how far it
+        got (soyuz-ballistic-reentry's 5 s at rest kicked by 0.005-0.05 g in the first cycles)."""
+        return not np.any(self.x) and float(np.abs(g - (0.0, 0.0, 1.0)).max()) <= HOLD_G
 
     def _extrapolated(self) -> np.ndarray:
         """The command over the horizon's nodes and midpoints (2n+1, 3) where nothing of its future
@@ -210,7 +243,7 @@ class Follower:
         one way round (the way settled before the warm start, which turns the arm that way)."""
         at_end = self._one_way()
         return self.track.solve(self.x, g, self._guess(g), ONSET_FACTORS, at_end=at_end, end_from=0,
-                                deadline=deadline)
+                                deadline=deadline, mu0=SLOW_MU0 if abs(self.x[0]) < SLOW else None)
 
     def _one_way(self) -> tuple[tuple[str, float, float], ...]:
         """The tracking horizon's arm speed held to the way the arm turns (positive from rest; a
@@ -268,12 +301,12 @@ class Follower:
         steady[:, 0] *= self._turn
         return steady
 
-    def _step_keeps_limits(self, x1: np.ndarray, u: np.ndarray, g: np.ndarray) -> bool:
-        """Whether the step to x1 under jerks u keeps every declared limit row (start, midpoint, end),
-        and the arm's speed and the cabin's angle ranges all along it."""
-        par = Reference.pack(start=g, mid=g, end=g)
-        rows = np.asarray(self.rows.values(self.x, u, x1, par, self.k_step), dtype=float).ravel()
-        return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi)) and ranges_hold(self.x, u, self.settings.dt,
+    def _step_keeps_limits(self, x0: np.ndarray, x1: np.ndarray, u: np.ndarray) -> bool:
+        """Whether the cycle's step from x0 to x1 under jerks u keeps every declared limit row (start,
+        midpoint, end; the demand enters none), and the arm's speed and the cabin's angle ranges
+        all along it."""
+        rows = np.asarray(self.rows.values(x0, u, x1, self._par, self.k_step), dtype=float).ravel()
+        return bool(np.all(rows >= self.lo) and np.all(rows <= self.hi)) and ranges_hold(x0, u, self.settings.dt,
                                                                                           self.machine)
 
     def _along_held(self, status: str, start: float) -> Setpoint:

@@ -142,3 +142,48 @@ class Path:
         joints = dense(grid, self.nodes, self.u, np.minimum(t + self.offset, len(self.u) * self.h))
         ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
         return make_plan(t, joints, ref, machine, Method.FOLLOW)
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A motion of two parts: first (a Path of one step: the tracking's next cycle), then (a
+    Path from where first ends: the stop), read as one Path is."""
+
+    first: Path
+    then: Path
+
+    @property
+    def x0(self) -> np.ndarray:
+        return self.first.x0
+
+    @property
+    def duration_s(self) -> float:
+        return self.first.duration_s + self.then.duration_s
+
+    def at(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        lead = self.first.duration_s
+        return self.first.at(tau) if tau < lead else self.then.at(tau - lead)
+
+    def arm_turn(self, tau: float) -> float:
+        lead = self.first.duration_s
+        return self.first.arm_turn(min(tau, lead)) + (self.then.arm_turn(tau - lead) if tau > lead else 0.0)
+
+    def rests_from(self) -> float:
+        return self.first.duration_s + self.then.rests_from()
+
+    def later(self, tau: float) -> Path | Chain:
+        lead = self.first.duration_s
+        return self.then.later(tau - lead) if tau >= lead - 1e-12 else Chain(self.first.later(tau), self.then)
+
+    def guess(self, grid: Grid, tau: float = 0.0) -> np.ndarray:
+        return self.later(tau).guess(grid) if tau > 0 else np.array(
+            [self.at(t)[0] for t in grid.h * np.arange(grid.n + 1)])
+
+    def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
+        """As Path.plan: what is left of it sampled at rate_hz and at its end."""
+        step_s, end = 1.0 / rate_hz, self.duration_s
+        t = np.arange(0.0, end, step_s)
+        t = np.append(t[:-1] if len(t) > 1 and end - t[-1] < step_s / 2 else t, end)
+        joints = np.array([[self.arm_turn(tau), *self.at(tau)[0]] for tau in t])
+        ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
+        return make_plan(t, joints, ref, machine, Method.FOLLOW)
