@@ -74,6 +74,15 @@ def ranges_hold(x: np.ndarray, u: np.ndarray, h: float, m: Machine) -> bool:
     return bool(np.all(lo >= low) and np.all(hi <= high))
 
 
+def sample_times(duration_s: float, rate_hz: float) -> np.ndarray:
+    """Times (s) from 0 at rate_hz with the end as the last, in place of the one before where that
+    is less than half a step before it (two samples a hair apart would make any difference
+    quotient meaningless)."""
+    step_s = 1.0 / rate_hz
+    t = np.arange(0.0, duration_s, step_s)
+    return np.append(t[:-1] if len(t) > 1 and duration_s - t[-1] < step_s / 2 else t, duration_s)
+
+
 @dataclass(frozen=True)
 class Path:
     """A motion from x0 under the jerks u (n, 3), each held h s, started offset s ago."""
@@ -133,11 +142,7 @@ class Path:
     def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
         """What is left of it sampled at rate_hz (and at its end) as a plan, G demanded g_ref (3,)
         throughout (default 1 g upright), for verify."""
-        step_s = 1.0 / rate_hz
-        t = np.arange(0.0, self.duration_s, step_s)
-        # its end as the last sample: in place of the one before where that is less than half a
-        # step before it (two samples a hair apart would make any difference quotient meaningless)
-        t = np.append(t[:-1] if len(t) > 1 and self.duration_s - t[-1] < step_s / 2 else t, self.duration_s)
+        t = sample_times(self.duration_s, rate_hz)
         grid = Grid(0.0, self.h, len(self.u))
         joints = dense(grid, self.nodes, self.u, np.minimum(t + self.offset, len(self.u) * self.h))
         ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
@@ -181,9 +186,7 @@ class Chain:
 
     def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
         """As Path.plan: what is left of it sampled at rate_hz and at its end."""
-        step_s, end = 1.0 / rate_hz, self.duration_s
-        t = np.arange(0.0, end, step_s)
-        t = np.append(t[:-1] if len(t) > 1 and end - t[-1] < step_s / 2 else t, end)
+        t = sample_times(self.duration_s, rate_hz)
         joints = np.array([[self.arm_turn(tau), *self.at(tau)[0]] for tau in t])
         ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
         return make_plan(t, joints, ref, machine, Method.FOLLOW)
