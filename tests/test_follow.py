@@ -83,8 +83,8 @@ def test_departures_after_a_commanded_stop_name_the_stop_as_their_cause(short_pr
 
 
 def test_failed_cycles_fall_back_to_the_held_stop_and_keep_every_limit(short_problem):
-    """Injected failures every 7th cycle: each one plays the held stop's next cycle, and the
-    follower goes on tracking from there; the whole motion keeps every limit."""
+    """Injected failures every 7th cycle: each one plays the next cycle of what is held (the last
+    solution's), and the follower goes on tracking from there; the whole motion keeps every limit."""
     f = Follower(M, FollowSettings(deadline_s=1.0), short_problem_start(short_problem))
     demand = short_problem.demand
     for i in range(250):
@@ -118,12 +118,16 @@ def test_a_lone_fall_back_plays_the_last_solutions_next_cycle_and_a_second_the_s
     assert sp.status == "fallback"
     np.testing.assert_allclose(f.x, step(x, next_jerks, f.settings.dt), atol=1e-12)
     np.testing.assert_allclose(sp.jerks, held.then.at(0.0)[1])  # in force from here: the stop's
+    # the rest of the last solution goes on from here: the next cycle's warm start and candidate
+    assert f.plan.offset == pytest.approx(plan.offset + f.settings.dt)
+    np.testing.assert_allclose(f.plan.at(0.0)[0], f.x, atol=1e-9)
     stop = f.held
     assert isinstance(stop, Path) and stop.offset == 0.0 and np.array_equal(stop.x0, held.then.x0)
     np.testing.assert_array_equal(stop.u, held.then.u)
     f.fail_next = "injected"
     assert f.step(f.t, demand.sample(np.array([f.t]))[0]).status == "fallback"
     np.testing.assert_allclose(f.x, stop.at(f.settings.dt)[0], atol=1e-12)  # the stop's first cycle
+    assert f.plan is None  # off the last solution: the next solve starts from the steady states
     while f.t < 4.0:
         assert f.step(f.t, demand.sample(np.array([f.t]))[0]).status == "tracking"
     plan = trace_plan(f, demand)
@@ -631,7 +635,6 @@ def test_a_stop_at_every_25th_cycle_of_a_replay_ends_at_rest_within_every_limit(
     """A stop pressed at any cycle runs the stop held there: at every 25th cycle of the
     verification replay, the last second commanded before it and that stop to rest, as one
     motion, keep every limit (verify and the independent checker) and end at rest."""
-    from htc_plan.follow.motion import Path
     from htc_plan.follow.replay import sample
     from htc_plan.model.plan import make_plan
     from htc_plan.model.problem import Method
@@ -644,7 +647,7 @@ def test_a_stop_at_every_25th_cycle_of_a_replay_ends_at_rest_within_every_limit(
         f.step(f.t, p.demand.sample(np.array([f.t]))[0])
         if f.counts.cycles % 25 or f.t < 1.0:
             continue
-        held: Path = f.held
+        held = f.held  # a Path or a Chain: read the same way
         t = np.arange(f.t - 1.0, f.t + held.duration_s, 0.005)
         before = t < f.t
         joints = np.empty((len(t), 9))

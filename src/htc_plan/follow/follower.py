@@ -8,7 +8,8 @@ verified stop to rest always held from the state it commands.
 
 Each cycle it solves the tracking horizon (`horizon.Horizon`: the command extrapolated and held,
 or its preview with its trend carried on past its end, within the machine's reach) from the
-current state (at rest, a command that rest meets is met by staying: _stays), takes one cycle of
+current state (at exact rest, started there and not yet moved, a command that rest meets is
+met by staying: _stays), takes one cycle of
 its first jerks (or, where that step breaks a limit row, the last cycle's solution's next step),
 checks that step's limit rows and those of the solution's next cycle after it, and plans and
 checks the stop from where that next cycle ends (`horizon.Stopper`; from the step's end where
@@ -18,9 +19,11 @@ is found or the cycle takes longer than its deadline, the follower plays the nex
 it holds (checked already; first the last solution's next cycle, then the stop; from every
 point on it the rest of it is a stop): a fall-back.
 After FALLBACK_S s of fall-backs in a row, on stop(), and when no command has come for
-watchdog_s, it follows the stop it holds to rest, solving once a cycle for a stop that rests
-sooner (_sooner) and holding that one where it is found and checked. Every switch is between
-motions of constant jerk from the same state, so angle, rate and acceleration stay continuous.
+watchdog_s, it follows what it holds to rest (after a tracking cycle: the last solution's next
+cycle, checked on the machine's own onset limits, then the stop: the stop brakes one cycle
+later), solving once a cycle for a stop that rests sooner (_sooner) and holding that one where
+it is found and checked. Every switch is between motions of constant jerk from the same state,
+so angle, rate and acceleration stay continuous.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from .horizon import ONSET_FACTORS, RETRY_ITERATIONS, Horizon, Stopper, peak_g, 
 from .motion import REST, Chain, Path, at_rest, ranges_hold, step
 from .settings import FollowSettings
 
-FALLBACK_S = 0.5  # s of fall-backs in a row (the held stop followed all along) after which the follower stops
+FALLBACK_S = 0.5  # s of fall-backs in a row (what is held followed all along) after which the follower stops
 TRACK_SHARE = 0.1  # the tracking solve ends within this share of the deadline (the cycle), converged or not
 # an arm slower than SLOW rad/s, |G| nearly flat in its speed: the tracking solve's start is centred
 # on the barrier parameter SLOW_MU0, not ipm's 1e-3, whose push alone moved the arm there (cut short,
@@ -115,7 +118,7 @@ class Follower:
         self.fail_next: str | None = None  # a failure to inject in the next cycle (tests)
         self._consecutive = 0  # fall-backs in a row
         self.max_fallbacks = max(1, round(FALLBACK_S * s.rate_hz))  # that many in a row: the stop
-        self._next: tuple[np.ndarray, Path, Path] | None = None
+        self._next: tuple[np.ndarray, Path | Chain, Path | None] | None = None
         self._jerks = np.zeros(3)
         self._stop_warm: Path | None = None  # the last stop solve's point (found or not), from its start
         self._stop_duals: Duals | None = None  # the last stop found's multipliers (None after one not found)
@@ -124,7 +127,7 @@ class Follower:
         self._no_sooner = 0.0  # in a stop: no stop rests sooner than this, s from now, that was found
         self._stop_peak: float | None = None  # in a stop: the held stop's highest |G| when the stop began (g)
         # (cycle start s, the arm's angle then rad, the motion over the cycle from its offset)
-        self.trace: list[tuple[float, float, Path]] = []
+        self.trace: list[tuple[float, float, Path | Chain]] = []
         # one tracking solve before the first cycle, its answer unused: a process's first solve
         # of a horizon builds what later ones reuse, and cut short at the first cycle's time
         # share it kicked soyuz-ballistic-reentry's start at rest by 0.0047 g
@@ -310,7 +313,8 @@ class Follower:
                                                                                           self.machine)
 
     def _along_held(self, status: str, start: float) -> Setpoint:
-        """The next cycle of the held stop (and the stop from there is the rest of it); where a stop
+        """The next cycle of what is held (a Chain's first part, or the stop's; the rest of it is a
+        stop from there); where a stop
         reaches rest (every rate, acceleration and angle within motion.REST), or at its end, they
         are set to zero and held."""
         dt = self.settings.dt
@@ -357,7 +361,7 @@ class Follower:
         elif sol.status is not SolverStatus.TIME_LIMIT:
             self._no_sooner = node * hz.h
 
-    def _advance(self, path: Path, x1: np.ndarray) -> None:
+    def _advance(self, path: Path | Chain, x1: np.ndarray) -> None:
         """One cycle along path (its first dt s from its offset) to the state x1."""
         dt = self.settings.dt
         self.trace.append((self.t, self.psi, path))
