@@ -180,10 +180,6 @@ class Chain:
         lead = self.first.duration_s
         return self.then.later(tau - lead) if tau >= lead - 1e-12 else Chain(self.first.later(tau), self.then)
 
-    def guess(self, grid: Grid, tau: float = 0.0) -> np.ndarray:
-        return self.later(tau).guess(grid) if tau > 0 else np.array(
-            [self.at(t)[0] for t in grid.h * np.arange(grid.n + 1)])
-
     def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
         """As Path.plan: what is left of it sampled at rate_hz and at its end."""
         t = sample_times(self.duration_s, rate_hz)
