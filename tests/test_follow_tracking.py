@@ -304,18 +304,44 @@ def test_at_rest_a_command_that_rest_meets_is_met_by_staying_and_one_it_does_not
     assert sp.status == "tracking" and np.any(sp.joints)
 
 
-def test_a_spin_up_from_rest_seen_in_the_preview_does_not_kick():
+class Clock:
+    """A perf_counter that reads `tick` s later at each reading: a machine on which each iteration
+    of a solve, and each of the follower's readings, takes that long."""
+
+    def __init__(self, tick: float) -> None:
+        self.now, self.tick = 0.0, tick
+
+    def perf_counter(self) -> float:
+        self.now += self.tick
+        return self.now
+
+
+def test_a_spin_up_from_rest_seen_in_the_preview_does_not_kick_and_its_motion_does_not_hang_on_time(monkeypatch):
     """3 s at rest under 1 g, then Gx rising at 0.1333 g/s (soyuz-ballistic-reentry's onset), with
-    1 s of preview, on the real 20 ms cycle: the largest G error over the first 6 s stays under
-    0.005 g (measured 0.0015-0.0016). Solves while the arm is slower than 0.5 rad/s start on a
-    lower barrier parameter (SLOW_MU0), and the first from rest gets START_SHARE of the cycle;
-    without both, the first cycles out of rest kicked by 0.02-0.03 g. Each alone read 0.0015-0.005
-    in single runs: this test holds the two together, not each (soyuz's offline optimum's largest
-    error is 0.0016 g)."""
+    1 s of preview: the largest G error over the first 6 s stays under 0.005 g (measured 0.0015;
+    soyuz's offline optimum's largest error is 0.0016 g). On the 20 ms cycle of a machine whose
+    every solver iteration takes 0.5 ms (a clock that moves on 0.5 ms at each reading), the motion
+    is the motion on a generous deadline, bit for bit: each tracking solve runs to its tolerance or
+    its iteration limit, the cycle's time a guard (TRACK_SHARE) it does not reach. Cut short at a
+    tenth of the cycle, as before, 9 of the 351 tracking solves here stopped at four iterations
+    and the motion differed; on the real cycle 85 % of them stopped after one, and the spin-up
+    kicked by 0.008 g on a 20 ms cycle and by 0.035 g on a 13 ms one (CI, on a slower machine,
+    failed on it)."""
+    import types
+
+    from htc_plan.follow import follower
+    from htc_plan.optimal import ipm, restoration
+
     t = np.array([0.0, 3.0, 9.0])
     g = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.8, 0.0, 1.0]])
     p = Problem("spin-up", M, Demand(t, g))
-    r = replay(p, FollowSettings(preview_s=1.0))
-    early = r.plan.t <= 6.0
-    err = np.linalg.norm(r.plan.g - r.plan.g_ref, axis=1)[early]
+    generous = replay(p, FollowSettings(preview_s=1.0, deadline_s=1.0))
+    early = generous.plan.t <= 6.0
+    err = np.linalg.norm(generous.plan.g - generous.plan.g_ref, axis=1)[early]
     assert err.max() < 0.005
+    clock = types.SimpleNamespace(perf_counter=Clock(5e-4).perf_counter)
+    for module in (follower, ipm, restoration):
+        monkeypatch.setattr(module, "time", clock)
+    timed = replay(p, FollowSettings(preview_s=1.0))
+    assert timed.follower.counts.fallbacks == 0
+    np.testing.assert_array_equal(timed.plan.joints, generous.plan.joints)

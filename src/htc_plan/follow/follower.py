@@ -47,14 +47,12 @@ from .motion import REST, Chain, Path, at_rest, ranges_hold, step
 from .settings import FollowSettings
 
 FALLBACK_S = 0.5  # s of fall-backs in a row (what is held followed all along) after which the follower stops
-TRACK_SHARE = 0.1  # the tracking solve ends within this share of the deadline (the cycle), converged or not
-# an arm slower than SLOW rad/s, |G| nearly flat in its speed: the tracking solve's start is centred
-# on the barrier parameter SLOW_MU0, not ipm's 1e-3, whose push alone moved the arm there (cut short,
-# it kicked soyuz-ballistic-reentry's spin-up from rest by 0.013 g; the offline optimum's largest
-# error is 0.0016 g)
-SLOW, SLOW_MU0 = 0.5, 1e-4
-START_SHARE = 0.3  # and from rest, its warm start the command's steady states (far from its optimum)
-STOP_SHARE = 0.5  # and the stop's solve within this share (a stop not found by then: a fall-back)
+# the tracking solve runs to its tolerance or to max_iter iterations; the cycle's time cuts it
+# short only past this share of the deadline, a guard: cut short at 0.1 of it, as before, 85 % of
+# the solves of a spin-up from rest stopped after one iteration, and the motion depended on the
+# machine's speed (its largest error 0.0015 g converged, 0.008 on the 20 ms cycle, 0.035 on 13 ms)
+TRACK_SHARE = 0.4
+STOP_SHARE = 0.75  # the stop's solve ends within this share (a stop not found by then: a fall-back)
 COLD_ITERATIONS = 300  # the first stop's solve, from the start state with no earlier stop to start from
 SPINNING = 0.05  # rad/s: an arm slower than this is taken for one at rest
 DIP = 0.5  # a warm start that slows the arm below this share of the command's steady speed is a bounce
@@ -129,8 +127,8 @@ class Follower:
         # (cycle start s, the arm's angle then rad, the motion over the cycle from its offset)
         self.trace: list[tuple[float, float, Path | Chain]] = []
         # one tracking solve before the first cycle, its answer unused: a process's first solve
-        # of a horizon builds what later ones reuse, and cut short at the first cycle's time
-        # share it kicked soyuz-ballistic-reentry's start at rest by 0.0047 g
+        # of a horizon builds what later ones reuse, and cut short by the first cycle's time
+        # (at a tenth of it) it kicked soyuz-ballistic-reentry's start at rest by 0.0047 g
         self._tracking_solve(within_reach(self._extrapolated(), machine))
 
     def stop(self, why: str = "stop commanded") -> None:
@@ -186,8 +184,7 @@ class Follower:
             self._next, self._jerks, self._stop_warm = (self.x.copy(), self.held, None), np.zeros(3), None
             return None
         try:
-            share = START_SHARE if not np.any(self.x) else TRACK_SHARE
-            sol = self._tracking_solve(g, self._cycle_start + share * s.deadline)
+            sol = self._tracking_solve(g, self._cycle_start + TRACK_SHARE * s.deadline)
             plan: Path | None = Path(self.x, sol.u, hz.h) if np.all(np.isfinite(sol.u)) else None
         except Exception:  # noqa: BLE001 - a solver fault is a fall-back, never a crash
             plan = None
@@ -230,9 +227,10 @@ class Follower:
 
     def _stays(self, g: np.ndarray) -> bool:
         """Whether the follower, at rest, stays there: G demanded g over the horizon is within HOLD_G
-        of rest's (0, 0, 1). Rest then tracks it within HOLD_G, while a solve from rest, its |G| flat
-        in the arm's speed there, cut short at its time share, gave jerks that depended on how far it
-        got (soyuz-ballistic-reentry's 5 s at rest kicked by 0.005-0.05 g in the first cycles)."""
+        of rest's (0, 0, 1). Rest then tracks it within HOLD_G, while solves from rest, its |G| flat in
+        the arm's speed there, move the arm off it: 0.08 rad/s and 0.0011 g off rest's G within 2 s
+        of 1 g, converged; cut short at a tenth of the cycle, soyuz-ballistic-reentry's 5 s at rest
+        kicked by 0.005-0.05 g)."""
         return not np.any(self.x) and float(np.abs(g - (0.0, 0.0, 1.0)).max()) <= HOLD_G
 
     def _extrapolated(self) -> np.ndarray:
@@ -246,7 +244,7 @@ class Follower:
         one way round (the way settled before the warm start, which turns the arm that way)."""
         at_end = self._one_way()
         return self.track.solve(self.x, g, self._guess(g), ONSET_FACTORS, at_end=at_end, end_from=0,
-                                deadline=deadline, mu0=SLOW_MU0 if abs(self.x[0]) < SLOW else None)
+                                deadline=deadline)
 
     def _one_way(self) -> tuple[tuple[str, float, float], ...]:
         """The tracking horizon's arm speed held to the way the arm turns (positive from rest; a

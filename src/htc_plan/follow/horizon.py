@@ -92,13 +92,13 @@ class Horizon:
 
     def solve(self, x0: np.ndarray, g: np.ndarray, guess: np.ndarray, factors: dict[str, float] | None = None,
               at_end: tuple = (), max_iter: int | None = None, deadline: float = math.inf,
-              end_from: int | None = None, duals: Duals | None = None, mu0: float | None = None) -> Solution:
+              end_from: int | None = None, duals: Duals | None = None) -> Solution:
         """From state x0, G demanded g at self.times (2n+1, 3), warm-started at node states guess
         (and at duals, the rows' multipliers, where given); at_end, end_from: bounds of named rows
         at the end (backends.Task); max_iter: this solve's iteration limit (default the
         horizon's); deadline: the perf_counter time it ends by, converged or not."""
         task = Task(self.grid, self.k, references(g), x0, deadline=deadline, at_end=at_end, end_from=end_from,
-                    duals=duals, mu0=mu0)
+                    duals=duals)
         guess = guess.copy()
         guess[0] = x0
         options = self.backend.options

@@ -50,7 +50,6 @@ class Task:
     at_end: tuple[tuple[str, float, float], ...] = ()
     end_from: int | None = None
     duals: Duals | None = None  # the banded back-end's multipliers to start from (a warm start), else its own
-    mu0: float | None = None  # the banded back-end's barrier parameter its start is centred on (default ipm's)
 
 
 END_INTERVALS = 2  # Task.at_end bounds the rows of this many last intervals
@@ -284,8 +283,7 @@ class Banded:
         with sole_blas_thread():
             res = ipm.solve(self.fns, task.par, y0, lo, hi, spline.STRUCTURE, max_iter=self.options.max_iter,
                             tol=self.options.tol, deadline=task.deadline, callback=_ipm_listener(task),
-                            duals=None if task.duals is None else (task.duals.low, task.duals.high),
-                            **({} if task.mu0 is None else {"mu0": task.mu0}))
+                            duals=None if task.duals is None else (task.duals.low, task.duals.high))
         sol = replace(self._solution(res.y, res.objective, res.status, res.iterations, time.perf_counter() - start),
                       detail=res.detail)
         if res.point is not None:
