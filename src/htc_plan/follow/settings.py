@@ -29,7 +29,10 @@ class FollowSettings:
     else its Gz limit); steady_weight: the tracking horizon's weight on the distance from a
     steady spin (declaration's "steady" term; without it, a held |G| is tracked as well by the
     arm swinging to and fro with the cabin turning, which the horizon can fall into); max_iter:
-    iterations per tracking solve."""
+    iterations per tracking solve (it runs to them or to its tolerance, the cycle's time only a
+    guard: 8, where 15 took the random streams' p99 from 7.0 to 9.0 ms with no better tracking
+    of soyuz-ballistic-reentry or push-pull-banks with 1 s of preview, and 3 left push-pull-banks
+    2.67 g off against 1.01)."""
 
     rate_hz: float = 50.0
     horizon_s: float | None = None
@@ -38,7 +41,7 @@ class FollowSettings:
     watchdog_s: float = 0.5
     deadline_s: float | None = None
     stop_onset_g_per_s: float | None = None
-    max_iter: int = 15
+    max_iter: int = 8
     extrapolate_s: float = 0.3
     preview_trend_g_per_s: float = 0.3
     steady_weight: float = 1e-4
