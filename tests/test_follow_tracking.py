@@ -324,9 +324,10 @@ def test_a_spin_up_from_rest_seen_in_the_preview_does_not_kick_and_its_motion_do
     is the motion on a generous deadline, bit for bit: each tracking solve runs to its tolerance or
     its iteration limit, the cycle's time a guard (TRACK_SHARE) it does not reach. Cut short at a
     tenth of the cycle, as before, 9 of the 351 tracking solves here stopped at four iterations
-    and the motion differed; on the real cycle 85 % of them stopped after one, and the spin-up
+    and the motion differed; on the real cycle 81 % of them stopped after one, and the spin-up
     kicked by 0.008 g on a 20 ms cycle and by 0.035 g on a 13 ms one (CI, on a slower machine,
-    failed on it)."""
+    failed on it). Compared up to the demand's end: the stop after it searches for sooner stops
+    on its own time guard (STOP_SHARE), which this clock comes within a few readings of."""
     import types
 
     from htc_plan.follow import follower
@@ -344,4 +345,5 @@ def test_a_spin_up_from_rest_seen_in_the_preview_does_not_kick_and_its_motion_do
         monkeypatch.setattr(module, "time", clock)
     timed = replay(p, FollowSettings(preview_s=1.0))
     assert timed.follower.counts.fallbacks == 0
-    np.testing.assert_array_equal(timed.plan.joints, generous.plan.joints)
+    np.testing.assert_array_equal(timed.plan.joints[timed.plan.t <= t[-1]],
+                                  generous.plan.joints[generous.plan.t <= t[-1]])

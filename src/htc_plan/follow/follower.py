@@ -48,7 +48,7 @@ from .settings import FollowSettings
 
 FALLBACK_S = 0.5  # s of fall-backs in a row (what is held followed all along) after which the follower stops
 # the tracking solve runs to its tolerance or to max_iter iterations; the cycle's time cuts it
-# short only past this share of the deadline, a guard: cut short at 0.1 of it, as before, 85 % of
+# short only past this share of the deadline, a guard: cut short at 0.1 of it, as before, 81 % of
 # the solves of a spin-up from rest stopped after one iteration, and the motion depended on the
 # machine's speed (its largest error 0.0015 g converged, 0.008 on the 20 ms cycle, 0.035 on 13 ms)
 TRACK_SHARE = 0.4

@@ -30,9 +30,9 @@ class FollowSettings:
     steady spin (declaration's "steady" term; without it, a held |G| is tracked as well by the
     arm swinging to and fro with the cabin turning, which the horizon can fall into); max_iter:
     iterations per tracking solve (it runs to them or to its tolerance, the cycle's time only a
-    guard: 8, where 15 took the random streams' p99 from 7.0 to 9.0 ms with no better tracking
-    of soyuz-ballistic-reentry or push-pull-banks with 1 s of preview, and 3 left push-pull-banks
-    2.67 g off against 1.01)."""
+    guard: 8, where 15 took the random streams' p99 from 7.0 to 9.0 ms; with 1 s of preview
+    soyuz-ballistic-reentry and push-pull-banks read 0.0021 and 1.009 g with 8 on the 20 ms
+    cycle, 0.0022 and 1.008 with 15 on a generous deadline, and push-pull-banks 2.67 with 3)."""
 
     rate_hz: float = 50.0
     horizon_s: float | None = None
