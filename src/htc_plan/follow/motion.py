@@ -145,8 +145,7 @@ class Path:
         t = sample_times(self.duration_s, rate_hz)
         grid = Grid(0.0, self.h, len(self.u))
         joints = dense(grid, self.nodes, self.u, np.minimum(t + self.offset, len(self.u) * self.h))
-        ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
-        return make_plan(t, joints, ref, machine, Method.FOLLOW)
+        return _sampled(t, joints, machine, g_ref)
 
 
 @dataclass(frozen=True)
@@ -184,5 +183,11 @@ class Chain:
         """As Path.plan: what is left of it sampled at rate_hz and at its end."""
         t = sample_times(self.duration_s, rate_hz)
         joints = np.array([[self.arm_turn(tau), *self.at(tau)[0]] for tau in t])
-        ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
-        return make_plan(t, joints, ref, machine, Method.FOLLOW)
+        return _sampled(t, joints, machine, g_ref)
+
+
+def _sampled(t: np.ndarray, joints: np.ndarray, machine: Machine, g_ref: np.ndarray | None) -> Plan:
+    """A follower's motion sampled at times t (s) as a plan, G demanded g_ref (3,) throughout
+    (default 1 g upright)."""
+    ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
+    return make_plan(t, joints, ref, machine, Method.FOLLOW)
