@@ -162,6 +162,28 @@ def test_a_chain_reads_as_its_two_parts_one_after_the_other():
     np.testing.assert_allclose(plan.joints[-1, 1:], c.at(0.42)[0])
 
 
+def test_a_motions_samples_are_its_states_one_by_one_and_its_arm_turn_the_integral_of_its_speed():
+    """Path.joints and Chain.joints (what plan samples, all at once) against at() at each time
+    (each state stepped from its node by declaration.integrate, not motion's dense polynomials), and
+    the arm's turn against a fine trapezoid of ψ̇ (to 1e-9 rad); a Path partly run (offset) and past
+    its end, where the state is held and the arm turns on at its end speed."""
+    from htc_plan.follow.motion import Chain, Path, step
+
+    x = np.array([1.2, 0.3, 0.1, 0.0, 0.0, 0.2, 0.0, 0.0])
+    u1 = np.array([0.5, -1.0, 2.0])
+    then = Path(step(x, u1, 0.02), np.array([[-1.0, 0.5, 0.0], [0.3, 0.0, -0.4], [0.2, -0.1, 0.3]]), 0.2)
+    for motion, span in ((Chain(Path(x, u1[None, :], 0.02), then), 0.62), (then.later(0.13), 0.7)):
+        tau = np.linspace(0.0, span, 40001)
+        got = motion.joints(tau)
+        want = np.array([motion.at(t)[0] for t in tau[::400]])
+        np.testing.assert_allclose(got[::400, 1:], want, rtol=0, atol=1e-12)
+        turn = np.concatenate([[0.0], np.cumsum(np.diff(tau) * (got[1:, 1] + got[:-1, 1]) / 2)])
+        np.testing.assert_allclose(got[:, 0], turn, rtol=0, atol=1e-9)
+        assert [motion.arm_turn(t) for t in (0.05, 0.3, span)] == pytest.approx(
+            np.interp([0.05, 0.3, span], tau, got[:, 0]), abs=1e-9)
+    assert np.all(np.diff(then.later(0.13).joints(np.array([0.5, 0.6]))[:, 1:], axis=0) == 0.0)  # held
+
+
 def test_lone_fall_backs_cost_the_tracking_little(short_problem):
     """Every 7th cycle failed: each plays the last solution's next cycle, so the largest G error
     over the demand stays within 0.02 g of the same replay without failures (playing the held
@@ -652,9 +674,8 @@ def test_a_stop_at_every_25th_cycle_of_a_replay_ends_at_rest_within_every_limit(
         before = t < f.t
         joints = np.empty((len(t), 9))
         joints[before] = sample(f, t[before])
-        x = np.array([held.at(tau)[0] for tau in t[~before] - f.t])
-        joints[~before, 1:] = x
-        joints[~before, 0] = f.psi + np.array([held.arm_turn(tau) for tau in t[~before] - f.t])
+        joints[~before] = held.joints(t[~before] - f.t)
+        joints[~before, 0] += f.psi
         plan = make_plan(t, joints, np.tile([0.0, 0.0, 1.0], (len(t), 1)), M, Method.FOLLOW)
         judged_clean(plan)
         assert np.all(np.abs(joints[-1, 1:]) <= REST)

@@ -110,11 +110,19 @@ class Path:
             return step(x, self.u[k], self.h), np.zeros(3)
         return step(x, self.u[k], t - k * self.h), self.u[k]
 
+    def joints(self, tau: np.ndarray) -> np.ndarray:
+        """The joint columns ψ, ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈ at the times tau (s from now), exactly, ψ
+        the arm's turn from now (rad); beyond its end, its end state held, the arm turning on at its
+        end speed (as at and arm_turn)."""
+        end = len(self.u) * self.h
+        t = self.offset + np.append(0.0, tau)
+        out = dense(Grid(0.0, self.h, len(self.u)), self.nodes, self.u, np.minimum(t, end))
+        out[:, 0] += np.maximum(t - end, 0.0) * out[:, 1] - out[0, 0]
+        return out[1:]
+
     def arm_turn(self, tau: float) -> float:
         """How far the arm turns (rad) in the next tau s."""
-        t = np.array([self.offset, min(self.offset + tau, len(self.u) * self.h)])
-        psi = dense(Grid(0.0, self.h, len(self.u)), self.nodes, self.u, t)[:, 0]
-        return float(psi[1] - psi[0]) + max(self.offset + tau - len(self.u) * self.h, 0.0) * float(self.at(tau)[0][0])
+        return float(self.joints(np.array([tau]))[0, 0])
 
     def rests_from(self) -> float:
         """How soon (s from now) it is at rest at every node after (its duration where its end is not)."""
@@ -142,10 +150,7 @@ class Path:
     def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
         """What is left of it sampled at rate_hz (and at its end) as a plan, G demanded g_ref (3,)
         throughout (default 1 g upright), for verify."""
-        t = sample_times(self.duration_s, rate_hz)
-        grid = Grid(0.0, self.h, len(self.u))
-        joints = dense(grid, self.nodes, self.u, np.minimum(t + self.offset, len(self.u) * self.h))
-        return _sampled(t, joints, machine, g_ref)
+        return _sampled(self, machine, rate_hz, g_ref)
 
 
 @dataclass(frozen=True)
@@ -181,13 +186,23 @@ class Chain:
 
     def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
         """As Path.plan: what is left of it sampled at rate_hz and at its end."""
-        t = sample_times(self.duration_s, rate_hz)
-        joints = np.array([[self.arm_turn(tau), *self.at(tau)[0]] for tau in t])
-        return _sampled(t, joints, machine, g_ref)
+        return _sampled(self, machine, rate_hz, g_ref)
+
+    def joints(self, tau: np.ndarray) -> np.ndarray:
+        """As Path.joints: first's before its end, then's after, the arm's turn carried on."""
+        tau = np.asarray(tau, dtype=float)
+        lead = self.first.duration_s
+        early = tau < lead
+        out = np.empty((len(tau), 9))
+        out[early] = self.first.joints(tau[early])
+        out[~early] = self.then.joints(tau[~early] - lead)
+        out[~early, 0] += self.first.arm_turn(lead)
+        return out
 
 
-def _sampled(t: np.ndarray, joints: np.ndarray, machine: Machine, g_ref: np.ndarray | None) -> Plan:
-    """A follower's motion sampled at times t (s) as a plan, G demanded g_ref (3,) throughout
-    (default 1 g upright)."""
+def _sampled(motion: Path | Chain, machine: Machine, rate_hz: float, g_ref: np.ndarray | None) -> Plan:
+    """What is left of motion sampled at rate_hz and at its end as a plan for machine, G demanded
+    g_ref (3,) throughout (default 1 g upright)."""
+    t = sample_times(motion.duration_s, rate_hz)
     ref = np.tile([0.0, 0.0, 1.0] if g_ref is None else g_ref, (len(t), 1))
-    return make_plan(t, joints, ref, machine, Method.FOLLOW)
+    return make_plan(t, motion.joints(t), ref, machine, Method.FOLLOW)

@@ -116,8 +116,10 @@ def sample(f: Follower, t: np.ndarray) -> np.ndarray:
     starts = np.array([c for c, _, _ in f.trace])
     out = np.empty((len(t), 9))
     which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(starts) - 1)
-    for i, (ti, k) in enumerate(zip(t, which, strict=True)):
-        c, psi, path = f.trace[k]
-        tau = min(ti - c, f.settings.dt)
-        out[i] = [psi + path.arm_turn(tau), *path.at(tau)[0]]
+    order = np.argsort(which, kind="stable")
+    for rows in np.split(order, np.flatnonzero(np.diff(which[order])) + 1):  # the times of one cycle each
+        if len(rows):
+            c, psi, path = f.trace[which[rows[0]]]
+            out[rows] = path.joints(np.minimum(t[rows] - c, f.settings.dt))
+            out[rows, 0] += psi
     return out
