@@ -164,15 +164,17 @@ def test_a_chain_reads_as_its_two_parts_one_after_the_other():
 
 def test_a_motions_samples_are_its_states_one_by_one_and_its_arm_turn_the_integral_of_its_speed():
     """Path.joints and Chain.joints (what plan samples, all at once) against at() at each time
-    (each state stepped from its node by declaration.integrate, not motion's dense polynomials), and
-    the arm's turn against a fine trapezoid of ψ̇ (to 1e-9 rad); a Path partly run (offset) and past
-    its end, where the state is held and the arm turns on at its end speed."""
+    (each state stepped from its node by declaration.integrate, not grid.dense's polynomials), and
+    the arm's turn against a fine trapezoid of ψ̇ (to 1e-9 rad): a Chain, and past its end; a Path
+    partly run (offset) and past its end, where the state is held and the arm turns on at its end
+    speed; a Path run past its end already; no times, no rows."""
     from htc_plan.follow.motion import Chain, Path, step
 
     x = np.array([1.2, 0.3, 0.1, 0.0, 0.0, 0.2, 0.0, 0.0])
     u1 = np.array([0.5, -1.0, 2.0])
     then = Path(step(x, u1, 0.02), np.array([[-1.0, 0.5, 0.0], [0.3, 0.0, -0.4], [0.2, -0.1, 0.3]]), 0.2)
-    for motion, span in ((Chain(Path(x, u1[None, :], 0.02), then), 0.62), (then.later(0.13), 0.7)):
+    chain = Chain(Path(x, u1[None, :], 0.02), then)
+    for motion, span in ((chain, 0.62), (chain, 0.8), (then.later(0.13), 0.7), (then.later(0.8), 0.3)):
         tau = np.linspace(0.0, span, 40001)
         got = motion.joints(tau)
         want = np.array([motion.at(t)[0] for t in tau[::400]])
@@ -181,7 +183,24 @@ def test_a_motions_samples_are_its_states_one_by_one_and_its_arm_turn_the_integr
         np.testing.assert_allclose(got[:, 0], turn, rtol=0, atol=1e-9)
         assert [motion.arm_turn(t) for t in (0.05, 0.3, span)] == pytest.approx(
             np.interp([0.05, 0.3, span], tau, got[:, 0]), abs=1e-9)
-    assert np.all(np.diff(then.later(0.13).joints(np.array([0.5, 0.6]))[:, 1:], axis=0) == 0.0)  # held
+        assert motion.joints(np.empty(0)).shape == (0, 9)
+
+
+def test_a_replays_samples_are_what_each_cycle_commanded_in_any_order(short_problem):
+    """replay.sample (the times grouped by the cycle that commanded them) against each time's own
+    cycle read one by one (its arm angle plus the turn since, and at()), to 1e-12, with the times
+    shuffled: 9 samples a cycle, the cycles' starts among them."""
+    from htc_plan.follow.replay import sample
+
+    f = replay(short_problem, FollowSettings(deadline_s=1.0)).follower
+    t = np.random.default_rng(7).permutation(np.arange(0.0, f.t, f.settings.dt / 9))
+    starts = np.array([c for c, _, _ in f.trace])
+    want = np.empty((len(t), 9))
+    for i, ti in enumerate(t):
+        c, psi, path = f.trace[max(int(np.searchsorted(starts, ti, side="right")) - 1, 0)]
+        tau = min(ti - c, f.settings.dt)
+        want[i] = [psi + path.arm_turn(tau), *path.at(tau)[0]]
+    np.testing.assert_allclose(sample(f, t), want, rtol=0, atol=1e-12)
 
 
 def test_lone_fall_backs_cost_the_tracking_little(short_problem):

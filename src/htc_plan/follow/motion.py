@@ -111,13 +111,14 @@ class Path:
         return step(x, self.u[k], t - k * self.h), self.u[k]
 
     def joints(self, tau: np.ndarray) -> np.ndarray:
-        """The joint columns ψ, ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈ at the times tau (s from now), exactly, ψ
-        the arm's turn from now (rad); beyond its end, its end state held, the arm turning on at its
-        end speed (as at and arm_turn)."""
+        """The joint columns (len(tau), 9) ψ, ψ̇, ψ̈, φ, φ̇, φ̈, θ, θ̇, θ̈ (rad, rad/s, rad/s²) at the
+        times tau (s from now), exactly, ψ the arm's turn from now; beyond its end, its end state
+        held (as at) while the arm turns on at its end speed."""
         end = len(self.u) * self.h
         t = self.offset + np.append(0.0, tau)
         out = dense(Grid(0.0, self.h, len(self.u)), self.nodes, self.u, np.minimum(t, end))
-        out[:, 0] += np.maximum(t - end, 0.0) * out[:, 1] - out[0, 0]
+        out[:, 0] += np.maximum(t - end, 0.0) * out[:, 1]
+        out[:, 0] -= out[0, 0]  # from now, now past its end too
         return out[1:]
 
     def arm_turn(self, tau: float) -> float:
@@ -149,7 +150,7 @@ class Path:
 
     def plan(self, machine: Machine, rate_hz: float, g_ref: np.ndarray | None = None) -> Plan:
         """What is left of it sampled at rate_hz (and at its end) as a plan, G demanded g_ref (3,)
-        throughout (default 1 g upright), for verify."""
+        throughout (default 1 g upright), for verify; ψ the arm's turn from now (0 first)."""
         return _sampled(self, machine, rate_hz, g_ref)
 
 
