@@ -299,6 +299,21 @@ def test_the_follow_verb_writes_plan_columns_and_summary_keys(tmp_path, short_pr
     assert "within the machine's G ranges" not in run.stdout
 
 
+def test_realtime_paces_the_cycles_on_the_wall_clock(tmp_path):
+    """--realtime: each cycle waits for its time, so the replay lasts at least the motion it
+    commands on the wall clock (its cycles × 20 ms; unpaced, this 1.5 s demand and its stop take a
+    few ms a cycle), and it still ends at rest within every limit."""
+    demand = tmp_path / "d.csv"
+    demand.write_text("t,gx,gy,gz\n0,0,0,1.4\n1.5,0,0,1.6\n")
+    out = tmp_path / "follow"
+    run = subprocess.run([sys.executable, "-m", "htc_plan.cli", "follow", str(demand), "--out", str(out),
+                          "--realtime", "--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    f = json.loads((out / "summary.json").read_text())["follow"]
+    assert f["cycles"] >= 75 and f["time_to_rest_s"] > 0
+    assert f["wall_s"] >= (f["cycles"] - 1) / f["rate_hz"]
+
+
 @pytest.mark.parametrize(("flag", "value", "rule"), [("--rate-hz", "0", "from 5 to 1000 Hz"),
                                                       ("--preview", "x", "from 0 to 10 s"),
                                                       ("--watchdog", "-1", "greater than 0")])
